@@ -1,0 +1,11 @@
+# Modules in dependency order: core <- vision|mapping|planning|control <- sim <- runtime <- app.
+add_subdirectory(core)
+cinepilot_optional_subdirectory(mapping)
+cinepilot_optional_subdirectory(planning)
+cinepilot_optional_subdirectory(vision)
+cinepilot_optional_subdirectory(control)
+cinepilot_optional_subdirectory(sim)
+cinepilot_optional_subdirectory(runtime)
+if(CINEPILOT_BUILD_APP)
+  cinepilot_optional_subdirectory(app)
+endif()

@@ -1,0 +1,8 @@
+add_subdirectory(core)
+cinepilot_optional_subdirectory(mapping)
+cinepilot_optional_subdirectory(planning)
+cinepilot_optional_subdirectory(vision)
+cinepilot_optional_subdirectory(control)
+cinepilot_optional_subdirectory(sim)
+cinepilot_optional_subdirectory(runtime)
+cinepilot_optional_subdirectory(app)

@@ -1,0 +1,1 @@
+cinepilot_add_test(core core LIBS cinepilot::core)

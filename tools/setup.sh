@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# Idempotent setup for a fresh Debian 12 machine: installs everything the build, the tests
+# and the benchmarks need from Debian's archive, then fetches and converts the detector model.
+# Usage: tools/setup.sh [--no-models]
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/.." && pwd)"
+
+packages=(
+  build-essential cmake pkg-config git ninja-build
+  libeigen3-dev
+  libopencv-dev libopencv-contrib-dev
+  libsuitesparse-dev
+  libyaml-cpp-dev libcli11-dev libspdlog-dev nlohmann-json3-dev libfmt-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  libsystemd-dev
+  liboctomap-dev libdynamicedt3d-dev libceres-dev
+  opencv-doc darknet
+  python3-onnx python3-numpy python3-opencv python3-torch
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+
+# npm (for the detector model package): use the machine's own Node.js if it has one;
+# installing Debian's npm over a newer Node.js conflicts.
+if ! command -v npm >/dev/null 2>&1; then missing+=(nodejs npm); fi
+
+if [ "${#missing[@]}" -gt 0 ]; then
+  echo "[setup] installing: ${missing[*]}"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+else
+  echo "[setup] all Debian packages present"
+fi
+
+if [ "${1:-}" != "--no-models" ] && [ -x "$root/tools/models/fetch_models.sh" ]; then
+  "$root/tools/models/fetch_models.sh" || echo "[setup] WARNING: model fetch failed; the DNN detector will be unavailable (the simulated detector still works)"
+fi
+echo "[setup] done"
