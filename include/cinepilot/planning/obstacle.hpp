@@ -1,0 +1,61 @@
+#pragma once
+/// @file
+/// Obstacle (safety) cost (DESIGN.md section 3).
+///
+/// Per point, with `d` the signed distance and `eps = epsilon_m`:
+///
+///     c(d) = -d + eps/2            (d < 0)
+///            (d - eps)^2 / (2 eps)  (0 <= d <= eps)
+///            0                      (d > eps)
+///
+/// `c` is C^1 (c'(0) = -1, c'(eps) = 0). The trajectory cost samples each segment
+/// `q_(i-1) -> q_i` (i = 1..n, q_0 = fixed start) at `S = samples_per_segment` points
+/// `p_ij = (1 - j/S) q_(i-1) + (j/S) q_i`, j = 1..S, and weights every sample by `dt / S`:
+///
+///     J_obs = dt / S * sum_i sum_j c(d(p_ij))
+///
+/// With S = 1 this is exactly DESIGN.md's `sum_i c(q_i) * dt`. The weight is time (`dt`), not
+/// the paper's speed `|q_i - q_(i-1)|`, so that a hovering drone inside an obstacle still
+/// pays. S > 1 also penalises the segments between waypoints (the path is flown as straight
+/// segments), which the safety test checks.
+///
+/// Thread-safety: `evaluate` uses internal scratch buffers; one instance per thread.
+
+#include <Eigen/Core>
+
+#include "cinepilot/core/types.hpp"
+
+namespace cinepilot::planning {
+
+/// c(d) above; `derivative` (if not null) receives dc/dd.
+/// @pre eps > 0. A non-finite d is treated as deep inside (returns +inf).
+double obstaclePointCost(double d, double eps, double* derivative = nullptr);
+
+struct ObstacleCostConfig {
+  double epsilon_m = 2.0;       ///< [m] distance below which the cost starts, > 0
+  int samples_per_segment = 2;  ///< samples per segment, >= 1 (1 = waypoints only)
+  double dt_s = 0.1;            ///< [s] weight per unit of trajectory time, > 0
+};
+
+class ObstacleCost {
+ public:
+  /// @throws std::invalid_argument on a config that breaks the rules above.
+  explicit ObstacleCost(const ObstacleCostConfig& config = {});
+
+  const ObstacleCostConfig& config() const { return config_; }
+
+  /// J_obs for waypoints `Q` (n x 3) after the fixed start `q0`, one bulk query of `map`.
+  /// @param gradient if not null, receives dJ_obs/dQ (n x 3), the exact gradient of the sum
+  ///        above given the map's gradient; resized if needed.
+  /// @param min_distance if not null, receives the smallest signed distance over the samples.
+  double evaluate(const Eigen::MatrixX3d& Q, const Eigen::Vector3d& q0,
+                  const SignedDistanceField& map, Eigen::MatrixX3d* gradient = nullptr,
+                  double* min_distance = nullptr);
+
+ private:
+  ObstacleCostConfig config_;
+  Eigen::MatrixX3d points_, grad_d_;
+  Eigen::VectorXd dist_;
+};
+
+}  // namespace cinepilot::planning

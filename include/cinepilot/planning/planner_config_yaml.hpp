@@ -1,0 +1,31 @@
+#pragma once
+/// @file
+/// Loading `PlannerConfig` from the `planner:` section of a YAML document, e.g.
+/// @code{.yaml}
+/// planner:
+///   n: 100
+///   dt: 0.1
+///   alpha: [1, 1, 1]
+///   lambda_obstacle: 20
+/// @endcode
+/// Keys are the `PlannerConfig` field names; `alpha` is a list of three numbers. Other
+/// top-level sections are ignored (they belong to other modules).
+
+#include <string>
+
+#include "cinepilot/planning/trajectory_planner.hpp"
+
+namespace cinepilot::planning {
+
+/// Parses `yaml_text`; keys missing from `planner:` keep `base`'s values, and a document
+/// without a `planner` section returns `base`.
+/// @throws std::invalid_argument naming the key (`planner.<key>`) for an unknown key, a value
+///         of the wrong type, or a value that fails `PlannerConfig::validate()`; and for
+///         malformed YAML or a `planner` entry that is not a map.
+PlannerConfig plannerConfigFromYaml(const std::string& yaml_text, const PlannerConfig& base = {});
+
+/// As `plannerConfigFromYaml` for the contents of the file at `path`.
+/// @throws std::invalid_argument also if the file cannot be read.
+PlannerConfig plannerConfigFromYamlFile(const std::string& path, const PlannerConfig& base = {});
+
+}  // namespace cinepilot::planning

@@ -1,0 +1,191 @@
+#pragma once
+/// @file
+/// The camera trajectory optimiser (DESIGN.md sections 3 and 8): covariant gradient descent
+/// on `J = J_smooth + l1 J_shot + l2 J_obs + l3 J_occ` (Bonatti et al. 2019, after CHOMP,
+/// Zucker et al. 2013), with the metric `M = Hessian(J_smooth + l1 J_shot)` factored once with
+/// SuiteSparse CHOLMOD and re-used for all three coordinates and iterations.
+///
+/// Example (planner thread):
+/// @code
+///   cinepilot::planning::TrajectoryPlanner planner;          // default PlannerConfig
+///   const Trajectory* previous = nullptr;
+///   PlanResult r = planner.plan(drone_position_W, forecast, ShotSpec::preset("left"), map,
+///                               previous);
+///   if (r.status != PlanStatus::InvalidInput) publish(r.trajectory);
+/// @endcode
+
+#include <array>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "cinepilot/core/types.hpp"
+
+namespace cinepilot::planning {
+
+/// Planner parameters. Defaults follow DESIGN.md section 3; they are valid (`validate()`).
+/// Weights are dimensionless multipliers of the cost terms as defined in the cost headers.
+struct PlannerConfig {
+  /// Number of free waypoints q_1..q_n (q_0 is the fixed start). Horizon = n * dt. >= 3.
+  int n = 100;
+  /// [s] waypoint spacing; the forecast is re-sampled to it if its own dt differs. > 0.
+  double dt = 0.1;
+
+  /// Smoothness weights alpha_1..alpha_3 for velocity, acceleration and jerk, in SI units
+  /// (differences divided by dt^d, see smoothness.hpp). >= 0.
+  std::array<double, 3> alpha = {1.0, 1.0, 1.0};
+  /// l1: shot-quality weight (> 0; it keeps the metric M positive definite).
+  double lambda_shot = 1.0;
+  /// l2: obstacle weight, >= 0.
+  double lambda_obstacle = 20.0;
+  /// l3: occlusion weight, >= 0.
+  double lambda_occlusion = 2.0;
+
+  /// [m] epsilon of the obstacle cost: clearance below which the cost starts. > 0.
+  double epsilon_obstacle_m = 2.0;
+  /// [m] epsilon of the occlusion cost (smaller than the obstacle one, DESIGN.md). > 0.
+  double epsilon_occlusion_m = 1.0;
+  /// Obstacle samples per segment q_(i-1) -> q_i (1 = waypoints only). >= 1.
+  int obstacle_samples_per_segment = 2;
+  /// Quadrature points per line of sight (midpoint rule in tau). >= 1.
+  int occlusion_samples = 16;
+  /// [m] length of the line of sight next to the actor that the occlusion cost ignores. >= 0.
+  double actor_clearance_m = 1.0;
+  /// [m] added to the forecast's z to get the line of sight's actor end. The forecast already
+  /// carries the actor's centre height (core/types.hpp), so the default is 0; set it (e.g. to
+  /// 1 m for a person) only if your forecast gives ground points.
+  double actor_height_offset_m = 0.0;
+
+  /// Step scale: Q <- Q - (1/eta) M^-1 grad J. eta = 1 is a Newton step on the quadratic
+  /// terms. > 0.
+  double eta = 1.0;
+  /// Iteration cap (accepted steps). >= 1.
+  int max_iterations = 50;
+  /// Stop (Converged) when an accepted step lowers J by less than this fraction of J. > 0.
+  double relative_tolerance = 1e-3;
+  /// Step halvings tried before an iteration gives up (then Converged: no descent found). >= 0.
+  int max_backtracks = 8;
+  /// [s] a warm start whose t0 is older than this (relative to the forecast's t0) is ignored
+  /// and the planner cold-starts. > 0.
+  double max_warm_start_age_s = 2.0;
+
+  /// Empty when every field is valid, else a message naming the first bad field, its value
+  /// and the rule.
+  std::optional<std::string> validate() const;
+
+  /// One line `key=value ...` for logs.
+  std::string toString() const;
+};
+
+/// Plan outcome. `InvalidInput` results carry an empty trajectory.
+enum class PlanStatus { Converged, IterationLimit, InvalidInput };
+
+/// Cost terms as defined in the cost headers. `total = smooth + l1*shot + l2*obstacle +
+/// l3*occlusion` (the terms themselves are unweighted).
+struct CostTerms {
+  double smooth = 0, shot = 0, obstacle = 0, occlusion = 0, total = 0;
+};
+
+struct PlanResult {
+  /// t0 = forecast.t0, dt = config.dt, n waypoints, yaw per waypoint towards the actor.
+  Trajectory trajectory;
+  CostTerms cost;           ///< at the returned trajectory
+  int iterations = 0;       ///< accepted covariant steps
+  double solve_ms = 0;      ///< [ms] wall time of plan(), validation included
+  PlanStatus status = PlanStatus::InvalidInput;
+  std::string message;      ///< why InvalidInput; otherwise notes (e.g. start in collision)
+
+  // --- additions to DESIGN.md section 8 ---
+  /// The start was inside an obstacle (signed distance < 0): the trajectory is the best
+  /// escape the optimiser found; check `min_clearance_m` before flying it.
+  bool start_in_collision = false;
+  bool warm_started = false;                ///< the warm start was used
+  CostTerms initial_cost;                   ///< at the initial guess
+  /// [m] smallest signed distance over the obstacle samples of the result (waypoints and
+  /// segment samples), as read from the map.
+  double min_clearance_m = 0;
+  int cost_evaluations = 0;                 ///< trial evaluations (accepted + rejected)
+};
+
+/// The optimised inputs of one plan, exactly as `plan()` uses them (exposed for benchmarks
+/// and tests that run another solver on the same problem).
+struct PlanInputs {
+  Eigen::Vector3d start = Eigen::Vector3d::Zero();  ///< q_0 [m], W
+  Eigen::MatrixX4d actor;        ///< n x 4: actor (x, y, z + height offset, yaw) at t_1..t_n
+  Eigen::MatrixX3d viewpoints;   ///< n x 3: ideal viewpoints s_i
+  Eigen::MatrixX3d initial_guess;  ///< n x 3
+  bool warm_started = false;
+  bool start_in_collision = false;
+  double start_distance_m = 0;   ///< map distance at the start
+};
+
+/// Covariant-gradient trajectory optimiser.
+///
+/// Reads the forecast, shot and map given to `plan()` (borrowed for the call only) and keeps
+/// a cached CHOLMOD factor of M plus scratch buffers between calls, so `plan()` is not const:
+/// use one TrajectoryPlanner per thread. Move-only.
+///
+/// Each call: validate -> build actor poses at t_i = forecast.t0 + i*dt and the ideal
+/// viewpoints -> initial guess (warm start or hover at the start) -> iterate
+/// `Q <- Q - step * M^-1 grad J` with `step` starting at min(1/eta, 2 * last accepted step)
+/// and halved until J decreases (at most max_backtracks times) -> stop on relative decrease
+/// < relative_tolerance (Converged), no descent found (Converged) or max_iterations
+/// (IterationLimit). J never rises between accepted iterates.
+class TrajectoryPlanner {
+ public:
+  /// @throws std::invalid_argument with `config.validate()`'s message if the config is bad.
+  explicit TrajectoryPlanner(const PlannerConfig& config = {});
+  ~TrajectoryPlanner();
+  TrajectoryPlanner(TrajectoryPlanner&&) noexcept;
+  TrajectoryPlanner& operator=(TrajectoryPlanner&&) noexcept;
+  TrajectoryPlanner(const TrajectoryPlanner&) = delete;
+  TrajectoryPlanner& operator=(const TrajectoryPlanner&) = delete;
+
+  const PlannerConfig& config() const;
+
+  /// Replaces the config. The CHOLMOD factor of M is kept when (n, dt, alpha, lambda_shot)
+  /// are unchanged and re-factored otherwise.
+  /// @throws std::invalid_argument with `config.validate()`'s message if the config is bad.
+  void setConfig(const PlannerConfig& config);
+
+  /// Plans n waypoints from `start` (the drone at forecast.t0).
+  ///
+  /// @param start drone position q_0 [m] in W at forecast.t0.
+  /// @param forecast actor poses; must have exactly config().n + 1 poses (poses[0] at t0),
+  ///        all finite, dt > 0; when forecast.dt != config().dt the poses are re-sampled by
+  ///        time (linear, yaw along the shortest arc, constant velocity past the last pose).
+  ///        A non-empty position_covariance must have as many entries as poses.
+  /// @param shot the shot; rho >= 0 and all fields finite.
+  /// @param map signed distance field (+ in free space); queried in bulk.
+  /// @param warm_start previous trajectory (any n, dt): shifted to the new t0 by linear
+  ///        interpolation in time, with the new start as its first knot and constant-velocity
+  ///        extrapolation past its end. Ignored (cold start) if null, non-finite, older than
+  ///        max_warm_start_age_s or in the future. Cold start: every waypoint at `start`.
+  /// @return InvalidInput with a message (and no waypoints) for a bad forecast, shot or
+  ///        start (non-finite; or outside the map, i.e. negative distance with zero gradient,
+  ///        which is how the DistanceMap reads unmapped space); otherwise finite waypoints.
+  ///        A start inside an obstacle is planned (best escape) and flagged.
+  PlanResult plan(const Eigen::Vector3d& start, const ActorForecast& forecast,
+                  const ShotSpec& shot, const SignedDistanceField& map,
+                  const Trajectory* warm_start = nullptr);
+
+  /// The validation and set-up part of `plan()`.
+  /// @return empty on success (and fills `inputs`), else the InvalidInput message.
+  std::optional<std::string> prepare(const Eigen::Vector3d& start, const ActorForecast& forecast,
+                                     const ShotSpec& shot, const SignedDistanceField& map,
+                                     const Trajectory* warm_start, PlanInputs* inputs) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Waypoint yaw [rad] from each q_i towards the actor a_i (atan2 in the xy plane; 0 when they
+/// coincide in xy).
+std::vector<double> yawTowardsActor(const Eigen::MatrixX3d& waypoints,
+                                    const Eigen::MatrixX4d& actor);
+
+}  // namespace cinepilot::planning

@@ -1,0 +1,77 @@
+#include "cinepilot/planning/obstacle.hpp"
+
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace cinepilot::planning {
+
+double obstaclePointCost(double d, double eps, double* derivative) {
+  if (!std::isfinite(d)) {
+    if (derivative != nullptr) *derivative = 0;
+    return std::numeric_limits<double>::infinity();
+  }
+  if (d < 0) {
+    if (derivative != nullptr) *derivative = -1;
+    return -d + 0.5 * eps;
+  }
+  if (d <= eps) {
+    const double e = d - eps;
+    if (derivative != nullptr) *derivative = e / eps;
+    return e * e / (2 * eps);
+  }
+  if (derivative != nullptr) *derivative = 0;
+  return 0;
+}
+
+ObstacleCost::ObstacleCost(const ObstacleCostConfig& config) : config_(config) {
+  if (!(config.epsilon_m > 0) || !std::isfinite(config.epsilon_m))
+    throw std::invalid_argument("ObstacleCost: epsilon_m must be > 0");
+  if (config.samples_per_segment < 1)
+    throw std::invalid_argument("ObstacleCost: samples_per_segment must be >= 1");
+  if (!(config.dt_s > 0) || !std::isfinite(config.dt_s))
+    throw std::invalid_argument("ObstacleCost: dt_s must be > 0");
+}
+
+double ObstacleCost::evaluate(const Eigen::MatrixX3d& Q, const Eigen::Vector3d& q0,
+                              const SignedDistanceField& map, Eigen::MatrixX3d* gradient,
+                              double* min_distance) {
+  const Eigen::Index n = Q.rows();
+  const int s = config_.samples_per_segment;
+  points_.resize(n * s, 3);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::RowVector3d prev = i == 0 ? Eigen::RowVector3d(q0.transpose()) : Q.row(i - 1);
+    for (int j = 1; j <= s; ++j) {
+      const double w = static_cast<double>(j) / s;
+      points_.row(i * s + j - 1) = (1 - w) * prev + w * Q.row(i);
+    }
+  }
+  map.distances(points_, &dist_, gradient != nullptr ? &grad_d_ : nullptr);
+  const double weight = config_.dt_s / s;
+  if (gradient != nullptr) {
+    gradient->resize(n, 3);
+    gradient->setZero();
+  }
+  double value = 0;
+  double dmin = std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    for (int j = 1; j <= s; ++j) {
+      const Eigen::Index k = i * s + j - 1;
+      double dc = 0;
+      const double d = dist_(k);
+      dmin = std::min(dmin, d);
+      value += obstaclePointCost(d, config_.epsilon_m, &dc);
+      if (gradient != nullptr && dc != 0) {
+        const double w = static_cast<double>(j) / s;
+        const Eigen::RowVector3d g = (weight * dc) * grad_d_.row(k);
+        gradient->row(i) += w * g;
+        if (i > 0 && j < s) gradient->row(i - 1) += (1 - w) * g;
+      }
+    }
+  }
+  if (min_distance != nullptr) *min_distance = dmin;
+  return weight * value;
+}
+
+}  // namespace cinepilot::planning

@@ -1,0 +1,63 @@
+#include "cinepilot/planning/planning_problem.hpp"
+
+#include <stdexcept>
+
+#include "cinepilot/planning/shot_quality.hpp"
+
+namespace cinepilot::planning {
+namespace {
+
+const PlannerConfig& checked(const PlannerConfig& config) {
+  if (auto error = config.validate()) throw std::invalid_argument(*error);
+  return config;
+}
+
+}  // namespace
+
+PlanningProblem::PlanningProblem(const PlannerConfig& config)
+    : config_(checked(config)),
+      smoothness_(config.n, config.dt, config.alpha),
+      obstacle_(ObstacleCostConfig{config.epsilon_obstacle_m, config.obstacle_samples_per_segment,
+                                   config.dt}),
+      occlusion_(OcclusionCostConfig{config.epsilon_occlusion_m, config.occlusion_samples,
+                                     config.actor_clearance_m, config.dt}) {}
+
+void PlanningProblem::setData(const Eigen::Vector3d& start, const Eigen::MatrixX4d& actor,
+                              const Eigen::MatrixX3d& viewpoints, const SignedDistanceField& map) {
+  start_ = start;
+  actor_xyz_ = actor.leftCols<3>();
+  viewpoints_ = viewpoints;
+  map_ = &map;
+}
+
+double PlanningProblem::evaluate(const Eigen::MatrixX3d& Q, CostTerms* terms,
+                                 Eigen::MatrixX3d* gradient, double* min_clearance) {
+  const bool with_grad = gradient != nullptr;
+  CostTerms t;
+  t.smooth = smoothness_.evaluate(Q, start_, with_grad ? &g_smooth_ : nullptr);
+  t.shot = ShotQualityCost::evaluate(Q, viewpoints_, with_grad ? &g_shot_ : nullptr);
+  t.obstacle = config_.lambda_obstacle > 0 || min_clearance != nullptr
+                   ? obstacle_.evaluate(Q, start_, *map_, with_grad ? &g_obs_ : nullptr,
+                                        min_clearance)
+                   : 0.0;
+  t.occlusion = config_.lambda_occlusion > 0
+                    ? occlusion_.evaluate(Q, actor_xyz_, *map_, with_grad ? &g_occ_ : nullptr)
+                    : 0.0;
+  t.total = t.smooth + config_.lambda_shot * t.shot + config_.lambda_obstacle * t.obstacle +
+            config_.lambda_occlusion * t.occlusion;
+  if (with_grad) {
+    gradient->resize(Q.rows(), 3);
+    *gradient = g_smooth_ + config_.lambda_shot * g_shot_;
+    if (config_.lambda_obstacle > 0) *gradient += config_.lambda_obstacle * g_obs_;
+    if (config_.lambda_occlusion > 0) *gradient += config_.lambda_occlusion * g_occ_;
+  }
+  if (terms != nullptr) *terms = t;
+  return t.total;
+}
+
+Eigen::MatrixX3d PlanningProblem::quadraticLinearTerm() const {
+  const double inv = 1.0 / (config_.n - 1);
+  return (smoothness_.linearTerm(start_) - config_.lambda_shot * viewpoints_) * inv;
+}
+
+}  // namespace cinepilot::planning

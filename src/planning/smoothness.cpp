@@ -1,0 +1,96 @@
+#include "cinepilot/planning/smoothness.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace cinepilot::planning {
+namespace {
+
+// Forward-difference coefficients of order d = 1..3: D_d x_k = sum_j kCoef[d-1][j] x_(k+j).
+constexpr double kCoef[3][4] = {{-1, 1, 0, 0}, {1, -2, 1, 0}, {-1, 3, -3, 1}};
+
+}  // namespace
+
+SmoothnessCost::SmoothnessCost(int n, double dt_s, const std::array<double, 3>& alpha)
+    : n_(n), dt_s_(dt_s), alpha_(alpha) {
+  if (n < 3) throw std::invalid_argument("SmoothnessCost: n must be >= 3, got " + std::to_string(n));
+  if (!(dt_s > 0) || !std::isfinite(dt_s))
+    throw std::invalid_argument("SmoothnessCost: dt must be > 0, got " + std::to_string(dt_s));
+  for (int d = 0; d < 3; ++d) {
+    if (!(alpha[d] >= 0) || !std::isfinite(alpha[d]))
+      throw std::invalid_argument("SmoothnessCost: alpha[" + std::to_string(d) +
+                                  "] must be finite and >= 0");
+    w_[d] = alpha[d] / std::pow(dt_s, 2 * (d + 1));
+  }
+  // A = sum_d w_d K_d^T K_d, assembled row by row of every D_d (column 0 = q_0 is dropped).
+  std::vector<Eigen::Triplet<double>> triplets;
+  triplets.reserve(static_cast<size_t>(n) * 3 * 16);
+  for (int d = 1; d <= 3; ++d) {
+    const double w = w_[d - 1];
+    if (w == 0) continue;
+    for (int k = 0; k + d <= n; ++k) {
+      for (int a = 0; a <= d; ++a) {
+        const int ia = k + a - 1;  // waypoint row of x_(k+a)
+        if (ia < 0) continue;
+        for (int b = 0; b <= d; ++b) {
+          const int ib = k + b - 1;
+          if (ib < 0) continue;
+          triplets.emplace_back(ia, ib, w * kCoef[d - 1][a] * kCoef[d - 1][b]);
+        }
+      }
+    }
+  }
+  a_.resize(n, n);
+  a_.setFromTriplets(triplets.begin(), triplets.end());
+  a_.makeCompressed();
+}
+
+Eigen::MatrixX3d SmoothnessCost::linearTerm(const Eigen::Vector3d& q0) const {
+  // B = sum_d w_d K_d^T e_d q0^T; e_d is non-zero only in row k = 0 (coefficient of x_0).
+  Eigen::MatrixX3d b = Eigen::MatrixX3d::Zero(n_, 3);
+  for (int d = 1; d <= 3; ++d) {
+    const double w = w_[d - 1];
+    const double e0 = kCoef[d - 1][0];
+    for (int a = 1; a <= d; ++a) b.row(a - 1) += w * kCoef[d - 1][a] * e0 * q0.transpose();
+  }
+  return b;
+}
+
+double SmoothnessCost::constantTerm(const Eigen::Vector3d& q0) const {
+  double c = 0;
+  for (int d = 1; d <= 3; ++d) c += w_[d - 1] * kCoef[d - 1][0] * kCoef[d - 1][0];
+  return c * q0.squaredNorm();
+}
+
+double SmoothnessCost::evaluate(const Eigen::MatrixX3d& Q, const Eigen::Vector3d& q0,
+                                Eigen::MatrixX3d* gradient) const {
+  const double scale = 1.0 / (2.0 * (n_ - 1));
+  if (gradient != nullptr) {
+    gradient->resize(n_, 3);
+    gradient->setZero();
+  }
+  auto x = [&](int m) -> Eigen::Vector3d {
+    return m == 0 ? q0 : Eigen::Vector3d(Q.row(m - 1).transpose());
+  };
+  double value = 0;
+  for (int d = 1; d <= 3; ++d) {
+    const double w = w_[d - 1];
+    if (w == 0) continue;
+    for (int k = 0; k + d <= n_; ++k) {
+      Eigen::Vector3d diff = Eigen::Vector3d::Zero();
+      for (int a = 0; a <= d; ++a) diff += kCoef[d - 1][a] * x(k + a);
+      value += w * diff.squaredNorm();
+      if (gradient != nullptr) {
+        for (int a = 0; a <= d; ++a) {
+          if (k + a == 0) continue;
+          gradient->row(k + a - 1) += (2.0 * scale * w * kCoef[d - 1][a]) * diff.transpose();
+        }
+      }
+    }
+  }
+  return scale * value;
+}
+
+}  // namespace cinepilot::planning
