@@ -8,7 +8,7 @@
 namespace cinepilot::planning {
 
 double obstaclePointCost(double d, double eps, double* derivative) {
-  if (!std::isfinite(d)) {
+  if (std::isnan(d) || d == -std::numeric_limits<double>::infinity()) {
     if (derivative != nullptr) *derivative = 0;
     return std::numeric_limits<double>::infinity();
   }

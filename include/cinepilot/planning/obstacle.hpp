@@ -28,7 +28,8 @@
 namespace cinepilot::planning {
 
 /// c(d) above; `derivative` (if not null) receives dc/dd.
-/// @pre eps > 0. A non-finite d is treated as deep inside (returns +inf).
+/// @pre eps > 0. d = +inf (no obstacle in range) costs 0; NaN or -inf returns +inf, which
+/// the planner treats as a rejected step.
 double obstaclePointCost(double d, double eps, double* derivative = nullptr);
 
 struct ObstacleCostConfig {

@@ -1,0 +1,285 @@
+// Cost terms: value identities and exact gradients against central finite differences.
+
+#include <functional>
+#include <random>
+
+#include <Eigen/Eigenvalues>
+#include <gtest/gtest.h>
+
+#include "cinepilot/core/primitive_field.hpp"
+#include "cinepilot/planning/obstacle.hpp"
+#include "cinepilot/planning/occlusion.hpp"
+#include "cinepilot/planning/planning_problem.hpp"
+#include "cinepilot/planning/shot_quality.hpp"
+#include "cinepilot/planning/smoothness.hpp"
+
+namespace cinepilot::planning {
+namespace {
+
+constexpr int kN = 20;
+constexpr double kDt = 0.1;
+constexpr double kFdStep = 1e-6;
+constexpr double kGradientRelTol = 1e-5;
+
+Eigen::MatrixX3d randomMatrix(std::mt19937& rng, int rows, double lo, double hi) {
+  std::uniform_real_distribution<double> u(lo, hi);
+  Eigen::MatrixX3d m(rows, 3);
+  for (int i = 0; i < rows; ++i)
+    for (int c = 0; c < 3; ++c) m(i, c) = u(rng);
+  return m;
+}
+
+// Central finite differences of f at Q.
+Eigen::MatrixX3d numericGradient(const std::function<double(const Eigen::MatrixX3d&)>& f,
+                                 const Eigen::MatrixX3d& q, double h = kFdStep) {
+  Eigen::MatrixX3d g(q.rows(), 3);
+  Eigen::MatrixX3d p = q;
+  for (Eigen::Index i = 0; i < q.rows(); ++i) {
+    for (int c = 0; c < 3; ++c) {
+      p(i, c) = q(i, c) + h;
+      const double fp = f(p);
+      p(i, c) = q(i, c) - h;
+      const double fm = f(p);
+      p(i, c) = q(i, c);
+      g(i, c) = (fp - fm) / (2 * h);
+    }
+  }
+  return g;
+}
+
+double relativeError(const Eigen::MatrixX3d& analytic, const Eigen::MatrixX3d& numeric) {
+  return (analytic - numeric).norm() / std::max(numeric.norm(), 1e-12);
+}
+
+// A field of spheres and a box over a ground plane: smooth almost everywhere.
+PrimitiveField testField() {
+  PrimitiveField field;
+  field.add(Sphere{Eigen::Vector3d(2, 1, 3), 1.0});
+  field.add(Sphere{Eigen::Vector3d(-1, 3, 2.5), 1.5});
+  field.add(Cylinder{Eigen::Vector2d(1, 4), 0.4, 0, 8});
+  field.add(Box{Eigen::Vector3d(-3, -2, 0), Eigen::Vector3d(-2, -1, 4)});
+  field.finalize();
+  return field;
+}
+
+TEST(SmoothnessCost, MatchesQuadraticForm) {
+  std::mt19937 rng(1);
+  const SmoothnessCost cost(kN, kDt, {1.0, 0.5, 2.0});
+  const Eigen::MatrixX3d q = randomMatrix(rng, kN, -3, 3);
+  const Eigen::Vector3d q0(0.3, -0.2, 1.0);
+  const Eigen::MatrixXd a = Eigen::MatrixXd(cost.matrixA());
+  const Eigen::MatrixX3d b = cost.linearTerm(q0);
+  const double quadratic =
+      ((q.transpose() * a * q).trace() + 2 * (q.transpose() * b).trace() + cost.constantTerm(q0)) /
+      (2.0 * (kN - 1));
+  Eigen::MatrixX3d g;
+  const double value = cost.evaluate(q, q0, &g);
+  EXPECT_NEAR(value, quadratic, 1e-9 * std::abs(quadratic));
+  EXPECT_LT(relativeError(g, (a * q + b) / (kN - 1)), 1e-12);
+  // A is symmetric positive definite and banded with bandwidth 3.
+  EXPECT_LT((a - a.transpose()).norm(), 1e-9);
+  EXPECT_GT(Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(a).eigenvalues().minCoeff(), 0);
+  for (int i = 0; i < kN; ++i)
+    for (int j = 0; j < kN; ++j) {
+      if (std::abs(i - j) > 3) {
+        EXPECT_EQ(a(i, j), 0);
+      }
+    }
+}
+
+TEST(SmoothnessCost, HandComputedValue) {
+  // n = 3 waypoints on a line: x = 0, 1, 2, 4 at dt = 1 with alpha = 1:
+  // velocities 1,1,2 -> 6; accelerations 0,1 -> 1; jerk 1 -> 1; total 8 / (2 * 2) = 2.
+  const SmoothnessCost cost(3, 1.0, {1, 1, 1});
+  Eigen::MatrixX3d q = Eigen::MatrixX3d::Zero(3, 3);
+  q.col(0) << 1, 2, 4;
+  EXPECT_DOUBLE_EQ(cost.evaluate(q, Eigen::Vector3d::Zero()), 2.0);
+  // dt scaling: halving dt multiplies order d by 2^(2d).
+  const SmoothnessCost half(3, 0.5, {1, 1, 1});
+  EXPECT_DOUBLE_EQ(half.evaluate(q, Eigen::Vector3d::Zero()), (6 * 4 + 1 * 16 + 1 * 64) / 4.0);
+}
+
+TEST(SmoothnessCost, GradientMatchesFiniteDifferences) {
+  std::mt19937 rng(2);
+  const SmoothnessCost cost(kN, kDt, {1, 1, 1});
+  const Eigen::Vector3d q0(1, 2, 3);
+  for (int trial = 0; trial < 3; ++trial) {
+    const Eigen::MatrixX3d q = randomMatrix(rng, kN, -2, 2);
+    Eigen::MatrixX3d g;
+    cost.evaluate(q, q0, &g);
+    const auto fd = numericGradient([&](const Eigen::MatrixX3d& x) { return cost.evaluate(x, q0); },
+                                    q, 1e-4);
+    EXPECT_LT(relativeError(g, fd), kGradientRelTol);
+  }
+}
+
+TEST(SmoothnessCost, RejectsBadParameters) {
+  EXPECT_THROW(SmoothnessCost(2, kDt, {1, 1, 1}), std::invalid_argument);
+  EXPECT_THROW(SmoothnessCost(kN, 0.0, {1, 1, 1}), std::invalid_argument);
+  EXPECT_THROW(SmoothnessCost(kN, kDt, {1, -1, 1}), std::invalid_argument);
+}
+
+TEST(ShotQualityCost, ValueGradientAndViewpoint) {
+  std::mt19937 rng(3);
+  const Eigen::MatrixX3d q = randomMatrix(rng, kN, -5, 5);
+  const Eigen::MatrixX3d s = randomMatrix(rng, kN, -5, 5);
+  Eigen::MatrixX3d g;
+  const double v = ShotQualityCost::evaluate(q, s, &g);
+  EXPECT_NEAR(v, (q - s).squaredNorm() / (2.0 * (kN - 1)), 1e-12);
+  const auto fd = numericGradient(
+      [&](const Eigen::MatrixX3d& x) { return ShotQualityCost::evaluate(x, s); }, q);
+  EXPECT_LT(relativeError(g, fd), kGradientRelTol);
+
+  // Left shot of an actor heading +x at the origin: +y side, raised by theta.
+  Eigen::MatrixX4d actor(1, 4);
+  actor << 0, 0, 1, 0;
+  const ShotSpec shot{8, M_PI / 2, 20 * M_PI / 180};
+  const Eigen::MatrixX3d vp = idealViewpoints(actor, shot);
+  EXPECT_NEAR(vp(0, 0), 0, 1e-12);
+  EXPECT_NEAR(vp(0, 1), 8 * std::cos(shot.theta), 1e-12);
+  EXPECT_NEAR(vp(0, 2), 1 + 8 * std::sin(shot.theta), 1e-12);
+}
+
+TEST(ObstacleCost, PointCostPiecesAreC1) {
+  const double eps = 2.0;
+  double dc = 0;
+  EXPECT_DOUBLE_EQ(obstaclePointCost(-1.0, eps, &dc), 2.0);
+  EXPECT_DOUBLE_EQ(dc, -1.0);
+  EXPECT_DOUBLE_EQ(obstaclePointCost(0.0, eps, &dc), 1.0);  // eps/2 from both sides
+  EXPECT_DOUBLE_EQ(dc, -1.0);
+  EXPECT_DOUBLE_EQ(obstaclePointCost(1.0, eps, &dc), 0.25);
+  EXPECT_DOUBLE_EQ(dc, -0.5);
+  EXPECT_DOUBLE_EQ(obstaclePointCost(3.0, eps, &dc), 0.0);
+  EXPECT_DOUBLE_EQ(dc, 0.0);
+  EXPECT_EQ(obstaclePointCost(std::numeric_limits<double>::infinity(), eps), 0.0);
+  EXPECT_TRUE(std::isinf(obstaclePointCost(std::nan(""), eps)));
+}
+
+TEST(ObstacleCost, GradientMatchesFiniteDifferences) {
+  std::mt19937 rng(4);
+  const PrimitiveField field = testField();
+  for (int samples : {1, 3}) {
+    ObstacleCost cost(ObstacleCostConfig{2.0, samples, kDt});
+    const Eigen::Vector3d q0(0, 0, 2);
+    for (int trial = 0; trial < 3; ++trial) {
+      // A random walk through the obstacles (some points inside).
+      Eigen::MatrixX3d q(kN, 3);
+      Eigen::RowVector3d p = q0.transpose();
+      std::normal_distribution<double> step(0.0, 0.4);
+      for (int i = 0; i < kN; ++i) {
+        p += Eigen::RowVector3d(0.15 + step(rng), 0.2 + step(rng), step(rng));
+        p.z() = std::max(p.z(), 0.3);
+        q.row(i) = p;
+      }
+      Eigen::MatrixX3d g;
+      double dmin = 0;
+      const double v = cost.evaluate(q, q0, field, &g, &dmin);
+      ASSERT_GT(v, 0);
+      ASSERT_GT(g.norm(), 0);
+      const auto fd = numericGradient(
+          [&](const Eigen::MatrixX3d& x) { return cost.evaluate(x, q0, field); }, q);
+      EXPECT_LT(relativeError(g, fd), kGradientRelTol) << "samples " << samples;
+    }
+  }
+}
+
+TEST(ObstacleCost, ValueIsDtWeightedSumOverSegmentSamples) {
+  const PrimitiveField field = testField();
+  const Eigen::Vector3d q0(0, 0, 2);
+  Eigen::MatrixX3d q(2, 3);
+  q << 1, 0.5, 2.5, 1.8, 1, 3;
+  ObstacleCost cost(ObstacleCostConfig{2.0, 2, kDt});
+  double expected = 0;
+  const Eigen::Vector3d pts[] = {0.5 * (q0 + q.row(0).transpose()), q.row(0).transpose(),
+                                 0.5 * (q.row(0) + q.row(1)).transpose(), q.row(1).transpose()};
+  for (const auto& p : pts) expected += obstaclePointCost(field.distance(p), 2.0);
+  EXPECT_NEAR(cost.evaluate(q, q0, field), kDt / 2 * expected, 1e-12);
+}
+
+TEST(OcclusionCost, GradientMatchesFiniteDifferences) {
+  std::mt19937 rng(5);
+  const PrimitiveField field = testField();
+  for (double clearance : {0.0, 1.0}) {
+    OcclusionCost cost(OcclusionCostConfig{1.0, 12, clearance, kDt});
+    for (int trial = 0; trial < 3; ++trial) {
+      // Actor around the obstacles, cameras 4..9 m away: lines of sight graze them.
+      Eigen::MatrixX3d actor = randomMatrix(rng, kN, -1, 1);
+      actor.col(2).array() = 1.0;
+      Eigen::MatrixX3d q = actor + randomMatrix(rng, kN, -6, 6);
+      q.col(2) = actor.col(2) + randomMatrix(rng, kN, 1, 4).col(0);
+      Eigen::MatrixX3d g;
+      const double v = cost.evaluate(q, actor, field, &g);
+      ASSERT_GT(v, 0);
+      ASSERT_GT(g.norm(), 0);
+      const auto fd = numericGradient(
+          [&](const Eigen::MatrixX3d& x) { return cost.evaluate(x, actor, field); }, q);
+      EXPECT_LT(relativeError(g, fd), kGradientRelTol) << "clearance " << clearance;
+    }
+  }
+}
+
+TEST(OcclusionCost, ClearLineOfSightCostsNothingAndClearanceIsSkipped) {
+  PrimitiveField field;  // ground only
+  OcclusionCost cost(OcclusionCostConfig{1.0, 16, 1.0, kDt});
+  Eigen::MatrixX3d actor(1, 3), q(1, 3);
+  actor << 0, 0, 0.5;  // near the ground: only its first metre is below epsilon
+  q << 0, 8, 6;
+  EXPECT_EQ(cost.evaluate(q, actor, field), 0.0);
+  // Without the clearance the ground under the actor counts.
+  OcclusionCost no_clearance(OcclusionCostConfig{1.0, 16, 0.0, kDt});
+  EXPECT_GT(no_clearance.evaluate(q, actor, field), 0.0);
+  // A camera inside the clearance radius contributes nothing.
+  q << 0, 0.5, 0.5;
+  Eigen::MatrixX3d g;
+  EXPECT_EQ(cost.evaluate(q, actor, field, &g), 0.0);
+  EXPECT_EQ(g.norm(), 0.0);
+}
+
+TEST(OcclusionCost, MidpointRuleMatchesDefinition) {
+  // One waypoint: J = dt * (L - c)/K * sum_j c_occ(a + u (c + (j+1/2)/K (L-c))).
+  const PrimitiveField field = testField();
+  const int k = 8;
+  const double c = 1.0, eps = 1.0;
+  OcclusionCost cost(OcclusionCostConfig{eps, k, c, kDt});
+  Eigen::MatrixX3d actor(1, 3), q(1, 3);
+  actor << 0, 0, 1;
+  q << 2.5, 6, 3;
+  const Eigen::Vector3d a = actor.row(0).transpose(), qq = q.row(0).transpose();
+  const double len = (qq - a).norm();
+  const Eigen::Vector3d u = (qq - a) / len;
+  double sum = 0;
+  for (int j = 0; j < k; ++j)
+    sum += obstaclePointCost(field.distance(a + u * (c + (j + 0.5) / k * (len - c))), eps);
+  const double expected = kDt * (len - c) / k * sum;
+  ASSERT_GT(expected, 0);
+  EXPECT_NEAR(cost.evaluate(q, actor, field), expected, 1e-12);
+}
+
+TEST(PlanningProblem, TotalGradientMatchesFiniteDifferences) {
+  std::mt19937 rng(6);
+  const PrimitiveField field = testField();
+  PlannerConfig config;
+  config.n = kN;
+  PlanningProblem problem(config);
+  Eigen::MatrixX4d actor = Eigen::MatrixX4d::Zero(kN, 4);
+  for (int i = 0; i < kN; ++i) actor.row(i) << 0.1 * i, 0.0, 1.0, 0.0;
+  const Eigen::MatrixX3d s = idealViewpoints(actor, ShotSpec{});
+  problem.setData(Eigen::Vector3d(0, 2, 2), actor, s, field);
+  const Eigen::MatrixX3d q = s + randomMatrix(rng, kN, -1.5, 1.5);
+  Eigen::MatrixX3d g;
+  CostTerms terms;
+  const double v = problem.evaluate(q, &terms, &g);
+  EXPECT_NEAR(v,
+              terms.smooth + config.lambda_shot * terms.shot +
+                  config.lambda_obstacle * terms.obstacle +
+                  config.lambda_occlusion * terms.occlusion,
+              1e-9 * v);
+  ASSERT_GT(terms.obstacle, 0);
+  ASSERT_GT(terms.occlusion, 0);
+  const auto fd =
+      numericGradient([&](const Eigen::MatrixX3d& x) { return problem.evaluate(x); }, q, 1e-5);
+  EXPECT_LT(relativeError(g, fd), kGradientRelTol);
+}
+
+}  // namespace
+}  // namespace cinepilot::planning
