@@ -1,0 +1,126 @@
+#pragma once
+/// @file
+/// Incremental truncated signed Euclidean distance map over an OccupancyGrid (DESIGN.md
+/// section 2): `d(v)` is the distance from voxel centre v to the nearest border voxel centre,
+/// truncated at `truncation`, positive where the grid says Free and negative elsewhere.
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "cinepilot/core/types.hpp"
+#include "cinepilot/mapping/occupancy_grid.hpp"
+
+namespace cinepilot::mapping {
+
+/// Dense signed distance map, updated by raise/lower wavefronts from the voxels whose border
+/// status changed (the dynamic brushfire of Lau et al. 2013, in 3-D with 26-connectivity and
+/// a bucketed priority queue). Each voxel stores its nearest border voxel, so values are true
+/// distances to a real border voxel: never below the exact value, and at most a small fraction
+/// of a voxel above it (tests check <= 0.5 voxel against brute force after every update).
+///
+/// Memory: 7 bytes per voxel (nearest border voxel 4, squared distance 2, flags 1), i.e.
+/// 43.75 MB at the default 250 x 250 x 100, plus the wavefront queue (transient).
+///
+/// Thread safety: `update` / `reset` write; every other method is const and safe to call from
+/// several threads while no writer runs. The planner can poll `version()` to see that the map
+/// changed and take a copy (the copy constructor copies the dense arrays: ~44 MB, about 10 ms
+/// at the default size) to plan on a stable snapshot.
+class DistanceMap : public SignedDistanceField {
+ public:
+  /// Map over `spec` with everything unknown (every voxel reads `-truncation`), matching a
+  /// freshly constructed OccupancyGrid.
+  /// @param truncation [m] > 0 and at most 255 voxels; distances beyond read +-truncation.
+  /// @throws std::invalid_argument for an invalid spec or truncation.
+  DistanceMap(const GridSpec& spec, double truncation);
+
+  DistanceMap(const DistanceMap&) = default;             ///< deep copy (~7 bytes per voxel)
+  DistanceMap& operator=(const DistanceMap&) = default;
+  DistanceMap(DistanceMap&&) noexcept = default;
+  DistanceMap& operator=(DistanceMap&&) noexcept = default;
+  ~DistanceMap() override = default;
+
+  /// Brings the map in line with `grid` after `changes` were applied to it: re-checks the
+  /// border status and sign of every voxel named in `changes` (and the face neighbours of
+  /// `left_free` voxels), then runs the wavefronts. `changes` must cover every state change
+  /// since the previous update (accumulate several scans into one VoxelChanges if needed).
+  /// @throws std::invalid_argument if `grid.spec()` differs from this map's spec.
+  void update(const OccupancyGrid& grid, const VoxelChanges& changes);
+
+  /// Recomputes everything from `grid` (for a map attached to a grid that already holds data,
+  /// or after changes were lost). Cost: a full wavefront, O(voxels near the border).
+  /// @throws std::invalid_argument if `grid.spec()` differs from this map's spec.
+  void reset(const OccupancyGrid& grid);
+
+  /// Signed distance [m] at a voxel (DESIGN.md section 2); `-truncation` outside the grid.
+  double distance(const Eigen::Vector3i& voxel) const;
+
+  /// Trilinear interpolation of `d` over the 8 voxel centres around `p` (W, metres), and its
+  /// analytic gradient. Corners outside the grid count as `-truncation`. A point outside the
+  /// grid, or not finite, reads `-truncation` with zero gradient.
+  double interpolate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient = nullptr) const;
+
+  /// SignedDistanceField query: the same as `interpolate`.
+  double distance(const Eigen::Vector3d& p, Eigen::Vector3d* gradient = nullptr) const override;
+
+  /// Nearest border voxel of `voxel` if one lies within the truncation, else empty.
+  std::optional<Eigen::Vector3i> nearestBorder(const Eigen::Vector3i& voxel) const;
+
+  /// Whether the map currently counts `voxel` as a border voxel (false outside).
+  bool isBorder(const Eigen::Vector3i& voxel) const;
+
+  /// Incremented by every `update` / `reset` that changed any voxel's border status or sign.
+  std::uint64_t version() const { return version_; }
+
+  /// Work done by the last update, for monitoring and benchmarks.
+  struct UpdateStats {
+    std::size_t borders_added = 0;    ///< voxels that became border
+    std::size_t borders_removed = 0;  ///< voxels that stopped being border
+    std::size_t sign_changes = 0;     ///< voxels whose Free flag flipped
+    std::size_t cells_popped = 0;     ///< wavefront queue pops
+  };
+  const UpdateStats& lastUpdateStats() const { return stats_; }
+
+  const GridSpec& spec() const { return spec_; }
+  double truncation() const { return truncation_m_; }
+  /// Bytes held by the dense arrays and the queue buffers.
+  std::size_t memoryBytes() const;
+
+ private:
+  static constexpr std::uint32_t kNone = 0xFFFFFFFFu;
+  static constexpr std::uint16_t kInfSq = 0xFFFFu;
+  static constexpr std::uint8_t kFree = 1, kBorder = 2, kRaise = 4;
+
+  std::uint32_t pack(int i, int j, int k) const {
+    return static_cast<std::uint32_t>(i) | (static_cast<std::uint32_t>(j) << 11) |
+           (static_cast<std::uint32_t>(k) << 22);
+  }
+  std::size_t indexOfPacked(std::uint32_t p) const {
+    return (p & 0x7FFu) + nx_ * (((p >> 11) & 0x7FFu) + ny_ * (p >> 22));
+  }
+  double unsignedDistanceAt(std::size_t index) const;
+  double signedDistanceAt(std::size_t index) const;
+  void checkSpec(const OccupancyGrid& grid) const;
+  void recheck(const OccupancyGrid& grid, const Eigen::Vector3i& voxel);
+  void push(std::uint32_t packed, std::uint32_t key);
+  void processQueue();
+  void raise(std::uint32_t packed, std::size_t index);
+  void lower(std::uint32_t packed, std::size_t index);
+
+  GridSpec spec_;
+  double truncation_m_ = 5;
+  std::uint32_t max_sq_ = 25;  ///< largest kept squared distance [voxels^2]
+  std::size_t nx_ = 0, ny_ = 0, nz_ = 0;
+  std::vector<std::uint32_t> nearest_;  ///< packed (i, j, k) of the nearest border, or kNone
+  std::vector<std::uint16_t> sq_;       ///< squared distance to it [voxels^2], or kInfSq
+  std::vector<std::uint8_t> flags_;     ///< kFree | kBorder | kRaise
+  std::vector<std::vector<std::uint32_t>> buckets_;  ///< wavefront queue by squared distance
+  std::uint32_t queue_min_ = 0;
+  std::size_t queue_size_ = 0;
+  std::uint64_t version_ = 0;
+  UpdateStats stats_;
+};
+
+}  // namespace cinepilot::mapping

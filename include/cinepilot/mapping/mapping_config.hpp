@@ -1,0 +1,52 @@
+#pragma once
+/// @file
+/// Configuration of the mapping sub-system and its YAML loader (the `mapping:` section of
+/// config/cinepilot.yaml; keys and defaults in docs/mapping.md).
+
+#include <string>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "cinepilot/mapping/occupancy_grid.hpp"
+
+namespace YAML {
+class Node;
+}
+
+namespace cinepilot::mapping {
+
+struct MappingConfig {
+  GridSpec grid;                      ///< default 250 x 250 x 100 at 1 m, origin (-125,-125,-10)
+  OccupancyGrid::Config occupancy;    ///< l_free, l_occ, thresholds
+  double truncation_m = 5.0;          ///< [m] distance map truncation
+  /// LiDAR mount on the body (T_B_L): translation [m] and rotation from roll, pitch, yaw
+  /// (R = Rz(yaw) Ry(pitch) Rx(roll); YAML gives degrees). Default: 0.15 m under the body.
+  Eigen::Vector3d lidar_xyz_m = Eigen::Vector3d(0, 0, -0.15);
+  Eigen::Vector3d lidar_rpy_rad = Eigen::Vector3d::Zero();
+
+  /// T_B_L from `lidar_xyz_m` and `lidar_rpy_rad`.
+  Eigen::Isometry3d T_B_L() const;
+
+  /// Empty string when valid, else a message naming the first bad field (e.g.
+  /// "mapping.truncation_m must be finite and > 0").
+  std::string validate() const;
+};
+
+/// Reads a MappingConfig from the value of the `mapping:` key. Missing keys keep their
+/// defaults. Keys: grid {origin: [x,y,z], resolution, size: [nx,ny,nz]}, l_free, l_occ,
+/// free_threshold, occupied_threshold, truncation_m, lidar_mount {xyz: [..], rpy_deg: [..]}.
+/// A null node gives the defaults.
+/// @throws std::invalid_argument naming the key for an unknown key, a value of the wrong type
+///         or range, or a config that fails `validate()`.
+MappingConfig mappingConfigFromYaml(const YAML::Node& mapping_node);
+
+/// Parses YAML text and reads its top-level `mapping:` section (defaults if absent).
+/// @throws std::invalid_argument for malformed YAML or bad values (see above).
+MappingConfig mappingConfigFromYamlString(const std::string& yaml_text);
+
+/// Loads the `mapping:` section of a YAML file.
+/// @throws std::invalid_argument if the file cannot be read, is malformed or has bad values.
+MappingConfig loadMappingConfig(const std::string& path);
+
+}  // namespace cinepilot::mapping

@@ -1,0 +1,231 @@
+#pragma once
+/// @file
+/// The LiDAR occupancy grid of DESIGN.md section 2 and the paper's Algorithm 1: a dense
+/// `uint8_t` voxel grid (0 = free ... 255 = occupied, 127 = unknown) updated by exact 3-D ray
+/// traversal (Amanatides & Woo 1987), reporting which voxels changed state so that the
+/// distance map can be updated incrementally.
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "cinepilot/msg/lidar_scan.hpp"
+
+namespace cinepilot::mapping {
+
+/// A regular axis-aligned voxel grid in the world frame W. `origin` is the world position of
+/// the grid's min corner; voxel (i, j, k) covers `origin + [i, i+1) x [j, j+1) x [k, k+1) *
+/// resolution` and has centre `origin + (i+0.5, j+0.5, k+0.5) * resolution`. Linear indices
+/// run x fastest: `index = i + size.x * (j + size.y * k)`.
+struct GridSpec {
+  Eigen::Vector3d origin = Eigen::Vector3d(-125, -125, -10);  ///< [m] min corner in W
+  double resolution = 1.0;                                    ///< [m] voxel edge
+  Eigen::Vector3i size = Eigen::Vector3i(250, 250, 100);      ///< voxels per axis
+
+  /// Total voxel count (0 if any size is non-positive).
+  std::size_t numVoxels() const;
+  /// Empty string when usable, otherwise a message naming the bad field: resolution must be
+  /// finite and > 0, origin finite, every size in [1, 2047] (x, y) / [1, 1023] (z).
+  std::string validate() const;
+
+  /// True when 0 <= voxel < size on every axis.
+  bool contains(const Eigen::Vector3i& voxel) const {
+    return voxel.x() >= 0 && voxel.y() >= 0 && voxel.z() >= 0 && voxel.x() < size.x() &&
+           voxel.y() < size.y() && voxel.z() < size.z();
+  }
+  /// Linear index of an in-grid voxel. @pre contains(voxel).
+  std::size_t indexUnchecked(const Eigen::Vector3i& voxel) const {
+    return static_cast<std::size_t>(voxel.x()) +
+           static_cast<std::size_t>(size.x()) *
+               (static_cast<std::size_t>(voxel.y()) +
+                static_cast<std::size_t>(size.y()) * static_cast<std::size_t>(voxel.z()));
+  }
+  /// Linear index, or empty outside the grid.
+  std::optional<std::size_t> index(const Eigen::Vector3i& voxel) const {
+    if (!contains(voxel)) return std::nullopt;
+    return indexUnchecked(voxel);
+  }
+  /// Voxel of a linear index. @pre index < numVoxels().
+  Eigen::Vector3i voxelOfIndex(std::size_t index) const {
+    const auto nx = static_cast<std::size_t>(size.x());
+    const auto ny = static_cast<std::size_t>(size.y());
+    return {static_cast<int>(index % nx), static_cast<int>((index / nx) % ny),
+            static_cast<int>(index / (nx * ny))};
+  }
+  /// Voxel containing `p_W` by flooring, without range check (may lie outside the grid;
+  /// meaningless for non-finite input).
+  Eigen::Vector3i voxelAtUnchecked(const Eigen::Vector3d& p_W) const {
+    const Eigen::Vector3d u = (p_W - origin) / resolution;
+    return {static_cast<int>(std::floor(u.x())), static_cast<int>(std::floor(u.y())),
+            static_cast<int>(std::floor(u.z()))};
+  }
+  /// Voxel containing `p_W`, or empty when `p_W` is outside the grid or not finite. A point on
+  /// the max face of the grid is outside (voxels are half-open).
+  std::optional<Eigen::Vector3i> voxelAt(const Eigen::Vector3d& p_W) const;
+  /// World position of a voxel centre (any voxel, in the grid or not).
+  Eigen::Vector3d centre(const Eigen::Vector3i& voxel) const {
+    return origin + (voxel.cast<double>() + Eigen::Vector3d::Constant(0.5)) * resolution;
+  }
+  /// World position of a voxel centre if the voxel is in the grid, else empty.
+  std::optional<Eigen::Vector3d> centreChecked(const Eigen::Vector3i& voxel) const {
+    if (!contains(voxel)) return std::nullopt;
+    return centre(voxel);
+  }
+  /// [m] max corner of the grid in W.
+  Eigen::Vector3d maxCorner() const { return origin + size.cast<double>() * resolution; }
+};
+
+/// Occupancy state of a voxel, from its value by two thresholds (OccupancyGrid::Config).
+enum class VoxelState : uint8_t { Unknown, Free, Occupied };
+
+/// What `integrateRay` / `integrateScan` report: the paper's Algorithm 1 lists plus what the
+/// distance map needs to stay exact when obstacles move. Calls append; call `clear()` between
+/// scans. Lists may hold duplicates (a voxel touched by several rays). Definitions, for one
+/// `integrateRay` call, where "state" is `OccupancyGrid::state` and each voxel's state before
+/// and after is read at the moment Algorithm 1 updates it:
+///  - `became_free`: voxels whose state changed to Free (from Unknown or Occupied): the
+///    paper's V_free.
+///  - `became_border`: the paper's V_occ: voxels whose state changed to Occupied (from Free or
+///    Unknown), and every in-grid face neighbour that is Unknown at the moment one of its
+///    neighbours is appended to `became_free`. (Such a neighbour may already have been a
+///    border voxel, or be freed later on the same ray: this is a superset of the voxels that
+///    started being border.)
+///  - `stopped_border`: voxels whose state changed from Occupied to Free or Unknown (an
+///    obstacle moved away or was seen through). Occupied -> Free voxels are also in
+///    `became_free`.
+///  - `left_free`: voxels whose state changed from Free to Occupied or Unknown (an obstacle
+///    appeared in known free space). Their Unknown face neighbours may stop being border.
+/// Every voxel whose border status (DESIGN.md section 2) changed is in one of the lists or is
+/// a face neighbour of a voxel in `left_free`; `DistanceMap::update` relies on exactly that.
+struct VoxelChanges {
+  std::vector<Eigen::Vector3i> became_free;
+  std::vector<Eigen::Vector3i> became_border;
+  std::vector<Eigen::Vector3i> stopped_border;
+  std::vector<Eigen::Vector3i> left_free;
+
+  std::size_t rays_integrated = 0;   ///< rays that reached `integrateRay`'s traversal
+  std::size_t rays_nonfinite = 0;    ///< rays skipped: NaN/inf sensor or point
+  std::size_t rays_zero_length = 0;  ///< rays skipped: sensor == point
+  std::size_t rays_outside = 0;      ///< rays that never touch the grid
+  std::size_t voxels_traversed = 0;  ///< voxel visits (traversed + hit endpoints)
+
+  /// Empties the lists and zeroes the counters (keeps capacity).
+  void clear();
+  /// True when no voxel changed state.
+  bool empty() const {
+    return became_free.empty() && became_border.empty() && stopped_border.empty() &&
+           left_free.empty();
+  }
+};
+
+/// Dense occupancy grid over a GridSpec, one byte per voxel (6.25 MB at the default
+/// 250 x 250 x 100). Not thread-safe: one writer; readers must not run concurrently with
+/// `integrate*`. Copyable (copies the voxel array) and movable.
+class OccupancyGrid {
+ public:
+  /// Update values and state thresholds (DESIGN.md section 2; defaults in docs/mapping.md).
+  struct Config {
+    /// Subtracted from every voxel a ray traverses before its endpoint (saturating at 0).
+    /// Default 20: one pass turns an unknown voxel (127) free; a freshly occupied voxel
+    /// (187) is cleared by 4 passes, a saturated one (255) by 8.
+    std::uint8_t l_free = 20;
+    /// Added to the endpoint voxel of a hit (saturating at 255). Default 60: one hit turns an
+    /// unknown voxel occupied; a saturated-free voxel (0) needs 3 hits.
+    std::uint8_t l_occ = 60;
+    /// A voxel is Free when value <= free_threshold.
+    std::uint8_t free_threshold = 107;
+    /// A voxel is Occupied when value >= occupied_threshold; between the two it is Unknown.
+    std::uint8_t occupied_threshold = 147;
+    /// Initial value of every voxel (Unknown with the default thresholds).
+    std::uint8_t initial_value = 127;
+
+    /// Empty when usable, else a message naming the bad field: l_free > 0, l_occ > 0,
+    /// free_threshold < initial_value < occupied_threshold.
+    std::string validate() const;
+  };
+
+  /// Grid with default Config. @throws std::invalid_argument if `spec.validate()` fails.
+  explicit OccupancyGrid(const GridSpec& spec);
+  /// @throws std::invalid_argument naming the field if `spec` or `config` is invalid.
+  OccupancyGrid(const GridSpec& spec, const Config& config);
+
+  /// Algorithm 1 for one ray from `sensor` to `point` (both in W [m]). Traverses every voxel
+  /// the segment passes through (Amanatides-Woo, in order), subtracting `l_free` from each
+  /// voxel before the endpoint voxel; if `is_hit`, adds `l_occ` to the endpoint voxel. A miss
+  /// leaves the endpoint voxel unchanged. The segment is clipped to the grid: a ray starting
+  /// outside starts at its entry voxel; a ray ending outside frees every in-grid voxel up to
+  /// its exit and updates no endpoint. Non-finite input is skipped (counted in
+  /// `changes.rays_nonfinite`), a zero-length ray is a no-op (`rays_zero_length`).
+  /// State changes are appended to `changes` (see VoxelChanges).
+  void integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vector3d& point, bool is_hit,
+                    VoxelChanges& changes);
+
+  /// Registers a scan (`p_W = T_W_L * p_L`, the sensor at `T_W_L.translation()`) and
+  /// integrates every ray. Points whose `is_hit` entry is missing (shorter vector) count as
+  /// hits. A non-finite pose skips the whole scan (all rays counted as non-finite).
+  void integrateScan(const LidarScan& scan, const Eigen::Isometry3d& T_W_L,
+                     VoxelChanges& changes);
+
+  /// T_W_L = T_W_B * T_B_L: the LiDAR pose from the vehicle pose and the mount.
+  static Eigen::Isometry3d lidarPose(const Eigen::Isometry3d& T_W_B,
+                                     const Eigen::Isometry3d& T_B_L) {
+    return T_W_B * T_B_L;
+  }
+
+  /// State of a voxel; Unknown outside the grid.
+  VoxelState state(const Eigen::Vector3i& voxel) const;
+  /// Raw value 0..255; `initial_value` outside the grid.
+  std::uint8_t value(const Eigen::Vector3i& voxel) const;
+  /// DESIGN.md border voxel: Occupied, or Unknown with at least one Free face neighbour (in the
+  /// grid). False outside the grid.
+  bool isBorder(const Eigen::Vector3i& voxel) const;
+
+  /// Unchecked fast paths on linear indices. @pre index < spec().numVoxels().
+  VoxelState stateAtIndex(std::size_t index) const { return stateOfValue(values_[index]); }
+  bool isBorderAtIndex(std::size_t index) const;
+  bool isFreeAtIndex(std::size_t index) const {
+    return values_[index] <= config_.free_threshold;
+  }
+  VoxelState stateOfValue(std::uint8_t v) const {
+    if (v <= config_.free_threshold) return VoxelState::Free;
+    if (v >= config_.occupied_threshold) return VoxelState::Occupied;
+    return VoxelState::Unknown;
+  }
+
+  /// Sets a voxel's raw value directly (tests, map loading). Appends the resulting state
+  /// change to `changes` like a ray update would (neighbours included). No-op outside.
+  void setValue(const Eigen::Vector3i& voxel, std::uint8_t value, VoxelChanges& changes);
+
+  /// World <-> voxel conversions (see GridSpec).
+  std::optional<Eigen::Vector3i> voxelAt(const Eigen::Vector3d& p_W) const {
+    return spec_.voxelAt(p_W);
+  }
+  std::optional<Eigen::Vector3d> centre(const Eigen::Vector3i& voxel) const {
+    return spec_.centreChecked(voxel);
+  }
+
+  const GridSpec& spec() const { return spec_; }
+  const Config& config() const { return config_; }
+  /// Raw voxel values, linear index order.
+  const std::vector<std::uint8_t>& values() const { return values_; }
+  /// Bytes held by the voxel array.
+  std::size_t memoryBytes() const { return values_.capacity(); }
+
+ private:
+  void updateVoxel(std::size_t index, int i, int j, int k, bool hit, VoxelChanges& changes);
+  void appendUnknownNeighbours(std::size_t index, int i, int j, int k, VoxelChanges& changes);
+
+  GridSpec spec_;
+  Config config_;
+  std::vector<std::uint8_t> values_;
+  std::ptrdiff_t stride_y_ = 0;
+  std::ptrdiff_t stride_z_ = 0;
+};
+
+}  // namespace cinepilot::mapping

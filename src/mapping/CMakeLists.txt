@@ -1,0 +1,5 @@
+find_package(yaml-cpp REQUIRED)
+cinepilot_add_library(mapping
+  SOURCES occupancy_grid.cpp distance_map.cpp mapping_config.cpp mapping_config_yaml.cpp
+  DEPS cinepilot::core Eigen3::Eigen
+  PRIVATE_DEPS yaml-cpp)

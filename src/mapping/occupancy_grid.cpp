@@ -1,0 +1,279 @@
+#include "cinepilot/mapping/occupancy_grid.hpp"
+
+#include <algorithm>
+#include <array>
+#include <limits>
+#include <stdexcept>
+
+namespace cinepilot::mapping {
+
+std::size_t GridSpec::numVoxels() const {
+  if ((size.array() <= 0).any()) return 0;
+  return static_cast<std::size_t>(size.x()) * static_cast<std::size_t>(size.y()) *
+         static_cast<std::size_t>(size.z());
+}
+
+std::string GridSpec::validate() const {
+  if (!std::isfinite(resolution) || resolution <= 0) return "grid.resolution must be finite and > 0";
+  if (!origin.allFinite()) return "grid.origin must be finite";
+  if (size.x() < 1 || size.x() > 2047) return "grid.size[0] (x) must be in [1, 2047]";
+  if (size.y() < 1 || size.y() > 2047) return "grid.size[1] (y) must be in [1, 2047]";
+  if (size.z() < 1 || size.z() > 1023) return "grid.size[2] (z) must be in [1, 1023]";
+  return {};
+}
+
+std::optional<Eigen::Vector3i> GridSpec::voxelAt(const Eigen::Vector3d& p_W) const {
+  if (!p_W.allFinite()) return std::nullopt;
+  const Eigen::Vector3d u = (p_W - origin) / resolution;
+  // Reject before the int conversion so huge coordinates cannot overflow.
+  if ((u.array() < 0).any() || (u.array() >= size.cast<double>().array()).any()) {
+    return std::nullopt;
+  }
+  Eigen::Vector3i v(static_cast<int>(std::floor(u.x())), static_cast<int>(std::floor(u.y())),
+                    static_cast<int>(std::floor(u.z())));
+  if (!contains(v)) return std::nullopt;  // rounding at the max face
+  return v;
+}
+
+void VoxelChanges::clear() {
+  became_free.clear();
+  became_border.clear();
+  stopped_border.clear();
+  left_free.clear();
+  rays_integrated = rays_nonfinite = rays_zero_length = rays_outside = voxels_traversed = 0;
+}
+
+std::string OccupancyGrid::Config::validate() const {
+  if (l_free == 0) return "l_free must be > 0";
+  if (l_occ == 0) return "l_occ must be > 0";
+  if (free_threshold >= initial_value)
+    return "free_threshold must be < initial_value (" + std::to_string(initial_value) + ")";
+  if (occupied_threshold <= initial_value)
+    return "occupied_threshold must be > initial_value (" + std::to_string(initial_value) + ")";
+  return {};
+}
+
+OccupancyGrid::OccupancyGrid(const GridSpec& spec) : OccupancyGrid(spec, Config{}) {}
+
+OccupancyGrid::OccupancyGrid(const GridSpec& spec, const Config& config)
+    : spec_(spec), config_(config) {
+  if (const std::string e = spec.validate(); !e.empty()) throw std::invalid_argument(e);
+  if (const std::string e = config.validate(); !e.empty()) throw std::invalid_argument(e);
+  values_.assign(spec_.numVoxels(), config_.initial_value);
+  stride_y_ = spec_.size.x();
+  stride_z_ = static_cast<std::ptrdiff_t>(spec_.size.x()) * spec_.size.y();
+}
+
+VoxelState OccupancyGrid::state(const Eigen::Vector3i& voxel) const {
+  if (!spec_.contains(voxel)) return VoxelState::Unknown;
+  return stateOfValue(values_[spec_.indexUnchecked(voxel)]);
+}
+
+std::uint8_t OccupancyGrid::value(const Eigen::Vector3i& voxel) const {
+  if (!spec_.contains(voxel)) return config_.initial_value;
+  return values_[spec_.indexUnchecked(voxel)];
+}
+
+bool OccupancyGrid::isBorder(const Eigen::Vector3i& voxel) const {
+  if (!spec_.contains(voxel)) return false;
+  return isBorderAtIndex(spec_.indexUnchecked(voxel));
+}
+
+bool OccupancyGrid::isBorderAtIndex(std::size_t index) const {
+  const std::uint8_t v = values_[index];
+  if (v >= config_.occupied_threshold) return true;
+  if (v <= config_.free_threshold) return false;
+  const Eigen::Vector3i c = spec_.voxelOfIndex(index);
+  const std::uint8_t f = config_.free_threshold;
+  const auto at = [&](std::ptrdiff_t off) { return values_[index + off] <= f; };
+  if (c.x() > 0 && at(-1)) return true;
+  if (c.x() + 1 < spec_.size.x() && at(1)) return true;
+  if (c.y() > 0 && at(-stride_y_)) return true;
+  if (c.y() + 1 < spec_.size.y() && at(stride_y_)) return true;
+  if (c.z() > 0 && at(-stride_z_)) return true;
+  if (c.z() + 1 < spec_.size.z() && at(stride_z_)) return true;
+  return false;
+}
+
+void OccupancyGrid::appendUnknownNeighbours(std::size_t index, int i, int j, int k,
+                                            VoxelChanges& changes) {
+  const std::uint8_t f = config_.free_threshold;
+  const std::uint8_t o = config_.occupied_threshold;
+  const auto unknown = [&](std::ptrdiff_t off) {
+    const std::uint8_t v = values_[index + off];
+    return v > f && v < o;
+  };
+  if (i > 0 && unknown(-1)) changes.became_border.emplace_back(i - 1, j, k);
+  if (i + 1 < spec_.size.x() && unknown(1)) changes.became_border.emplace_back(i + 1, j, k);
+  if (j > 0 && unknown(-stride_y_)) changes.became_border.emplace_back(i, j - 1, k);
+  if (j + 1 < spec_.size.y() && unknown(stride_y_)) changes.became_border.emplace_back(i, j + 1, k);
+  if (k > 0 && unknown(-stride_z_)) changes.became_border.emplace_back(i, j, k - 1);
+  if (k + 1 < spec_.size.z() && unknown(stride_z_)) changes.became_border.emplace_back(i, j, k + 1);
+}
+
+void OccupancyGrid::setValue(const Eigen::Vector3i& voxel, std::uint8_t value,
+                             VoxelChanges& changes) {
+  if (!spec_.contains(voxel)) return;
+  const std::size_t index = spec_.indexUnchecked(voxel);
+  const VoxelState os = stateOfValue(values_[index]);
+  values_[index] = value;
+  const VoxelState ns = stateOfValue(value);
+  if (os == ns) return;
+  if (ns == VoxelState::Free) {
+    changes.became_free.push_back(voxel);
+    appendUnknownNeighbours(index, voxel.x(), voxel.y(), voxel.z(), changes);
+  }
+  if (ns == VoxelState::Occupied) changes.became_border.push_back(voxel);
+  if (os == VoxelState::Occupied) changes.stopped_border.push_back(voxel);
+  if (os == VoxelState::Free) changes.left_free.push_back(voxel);
+}
+
+inline void OccupancyGrid::updateVoxel(std::size_t index, int i, int j, int k, bool hit,
+                                       VoxelChanges& changes) {
+  const std::uint8_t old = values_[index];
+  std::uint8_t nv;
+  if (hit) {
+    nv = static_cast<std::uint8_t>(std::min(255, int(old) + int(config_.l_occ)));
+  } else {
+    nv = static_cast<std::uint8_t>(std::max(0, int(old) - int(config_.l_free)));
+  }
+  values_[index] = nv;
+  const VoxelState os = stateOfValue(old);
+  const VoxelState ns = stateOfValue(nv);
+  if (os == ns) return;
+  if (ns == VoxelState::Free) {
+    changes.became_free.emplace_back(i, j, k);
+    appendUnknownNeighbours(index, i, j, k, changes);
+  }
+  if (ns == VoxelState::Occupied) changes.became_border.emplace_back(i, j, k);
+  if (os == VoxelState::Occupied) changes.stopped_border.emplace_back(i, j, k);
+  if (os == VoxelState::Free) changes.left_free.emplace_back(i, j, k);
+}
+
+void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vector3d& point,
+                                 bool is_hit, VoxelChanges& changes) {
+  if (!sensor.allFinite() || !point.allFinite()) {
+    ++changes.rays_nonfinite;
+    return;
+  }
+  const Eigen::Vector3d d = point - sensor;
+  if (d.x() == 0 && d.y() == 0 && d.z() == 0) {
+    ++changes.rays_zero_length;
+    return;
+  }
+  const double res = spec_.resolution;
+  const Eigen::Vector3d lo = spec_.origin;
+  const Eigen::Vector3d hi = spec_.maxCorner();
+
+  // Clip the parametric segment sensor + t d, t in [0, 1], to the grid box (slab method).
+  double t0 = 0, t1 = 1;
+  for (int a = 0; a < 3; ++a) {
+    if (d[a] == 0) {
+      if (sensor[a] < lo[a] || sensor[a] >= hi[a]) {
+        ++changes.rays_outside;
+        return;
+      }
+      continue;
+    }
+    double ta = (lo[a] - sensor[a]) / d[a];
+    double tb = (hi[a] - sensor[a]) / d[a];
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+  }
+  if (t0 > t1) {
+    ++changes.rays_outside;
+    return;
+  }
+  ++changes.rays_integrated;
+
+  const auto clampedVoxel = [&](const Eigen::Vector3d& p) {
+    Eigen::Vector3i v;
+    for (int a = 0; a < 3; ++a) {
+      const double u = std::floor((p[a] - lo[a]) / res);
+      v[a] = static_cast<int>(std::clamp(u, 0.0, double(spec_.size[a] - 1)));
+    }
+    return v;
+  };
+  const std::optional<Eigen::Vector3i> end_voxel = spec_.voxelAt(point);
+  const bool endpoint_inside = end_voxel.has_value();
+  const Eigen::Vector3i v0 = t0 <= 0 && spec_.contains(spec_.voxelAtUnchecked(sensor))
+                                 ? spec_.voxelAtUnchecked(sensor)
+                                 : clampedVoxel(sensor + t0 * d);
+  Eigen::Vector3i v1 = endpoint_inside ? *end_voxel : clampedVoxel(sensor + t1 * d);
+
+  // Amanatides-Woo. The number of steps is fixed up front (the L1 distance between the first
+  // and last voxel), so rounding can never make the walk overshoot or loop.
+  std::array<int, 3> step{}, remaining{};
+  std::array<double, 3> t_max{}, t_delta{};
+  const std::array<std::ptrdiff_t, 3> stride{1, stride_y_, stride_z_};
+  int n_steps = 0;
+  for (int a = 0; a < 3; ++a) {
+    if (d[a] > 0) {
+      step[a] = 1;
+      v1[a] = std::max(v1[a], v0[a]);
+      t_max[a] = (lo[a] + (v0[a] + 1) * res - sensor[a]) / d[a];
+      t_delta[a] = res / d[a];
+    } else if (d[a] < 0) {
+      step[a] = -1;
+      v1[a] = std::min(v1[a], v0[a]);
+      t_max[a] = (lo[a] + v0[a] * res - sensor[a]) / d[a];
+      t_delta[a] = -res / d[a];
+    } else {
+      v1[a] = v0[a];
+      t_max[a] = std::numeric_limits<double>::infinity();
+      t_delta[a] = std::numeric_limits<double>::infinity();
+    }
+    remaining[a] = std::abs(v1[a] - v0[a]);
+    n_steps += remaining[a];
+  }
+
+  int i = v0.x(), j = v0.y(), k = v0.z();
+  std::size_t index = spec_.indexUnchecked(v0);
+  changes.voxels_traversed += static_cast<std::size_t>(n_steps) + 1;
+  for (int s = 0; s < n_steps; ++s) {
+    updateVoxel(index, i, j, k, false, changes);
+    int a;
+    if (remaining[0] > 0 && (remaining[1] == 0 || t_max[0] <= t_max[1]) &&
+        (remaining[2] == 0 || t_max[0] <= t_max[2])) {
+      a = 0;
+    } else if (remaining[1] > 0 && (remaining[2] == 0 || t_max[1] <= t_max[2])) {
+      a = 1;
+    } else {
+      a = 2;
+    }
+    --remaining[a];
+    t_max[a] += t_delta[a];
+    index = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(index) + step[a] * stride[a]);
+    if (a == 0) {
+      i += step[0];
+    } else if (a == 1) {
+      j += step[1];
+    } else {
+      k += step[2];
+    }
+  }
+  // Last voxel: the endpoint (hit: occupied update; miss: untouched) or the exit voxel.
+  if (endpoint_inside) {
+    if (is_hit) updateVoxel(index, i, j, k, true, changes);
+  } else {
+    updateVoxel(index, i, j, k, false, changes);
+  }
+}
+
+void OccupancyGrid::integrateScan(const LidarScan& scan, const Eigen::Isometry3d& T_W_L,
+                                  VoxelChanges& changes) {
+  if (!T_W_L.matrix().allFinite()) {
+    changes.rays_nonfinite += scan.points_L.size();
+    return;
+  }
+  const Eigen::Vector3d sensor = T_W_L.translation();
+  const Eigen::Matrix3d R = T_W_L.linear();
+  for (std::size_t n = 0; n < scan.points_L.size(); ++n) {
+    const Eigen::Vector3d p_W = R * scan.points_L[n].cast<double>() + sensor;
+    const bool hit = n < scan.is_hit.size() ? scan.is_hit[n] != 0 : true;
+    integrateRay(sensor, p_W, hit, changes);
+  }
+}
+
+}  // namespace cinepilot::mapping

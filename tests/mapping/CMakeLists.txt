@@ -1,0 +1,3 @@
+cinepilot_add_test(mapping occupancy_grid LIBS cinepilot::mapping)
+cinepilot_add_test(mapping distance_map LIBS cinepilot::mapping)
+cinepilot_add_test(mapping mapping_config LIBS cinepilot::mapping)

@@ -1,0 +1,321 @@
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "cinepilot/core/primitive_field.hpp"
+#include "cinepilot/mapping/distance_map.hpp"
+#include "cinepilot/mapping/occupancy_grid.hpp"
+
+namespace cm = cinepilot::mapping;
+using V3i = Eigen::Vector3i;
+
+namespace {
+
+cm::GridSpec spec24(double res = 1.0) {
+  cm::GridSpec s;
+  s.origin = Eigen::Vector3d(-12, -12, -2) * res;
+  s.resolution = res;
+  s.size = V3i::Constant(24);
+  return s;
+}
+
+// Brute-force signed EDT straight from the definition in DESIGN.md section 2.
+std::vector<double> bruteForce(const cm::OccupancyGrid& g, double trunc) {
+  const cm::GridSpec& s = g.spec();
+  const int r = int(std::ceil(trunc / s.resolution));
+  std::vector<double> out(s.numVoxels());
+  std::vector<char> border(s.numVoxels());
+  for (std::size_t n = 0; n < border.size(); ++n) border[n] = g.isBorderAtIndex(n);
+  for (std::size_t n = 0; n < out.size(); ++n) {
+    const V3i v = s.voxelOfIndex(n);
+    double best = trunc;
+    for (int dz = -r; dz <= r; ++dz)
+      for (int dy = -r; dy <= r; ++dy)
+        for (int dx = -r; dx <= r; ++dx) {
+          const V3i b = v + V3i(dx, dy, dz);
+          if (!s.contains(b) || !border[s.indexUnchecked(b)]) continue;
+          best = std::min(best, std::sqrt(double(dx * dx + dy * dy + dz * dz)) * s.resolution);
+        }
+    out[n] = g.stateAtIndex(n) == cm::VoxelState::Free ? best : -best;
+  }
+  return out;
+}
+
+struct Compare {
+  double max_err = 0;
+  std::size_t inexact = 0, total = 0;
+};
+
+Compare compare(const cm::DistanceMap& map, const cm::OccupancyGrid& g, double trunc) {
+  const std::vector<double> ref = bruteForce(g, trunc);
+  Compare c;
+  for (std::size_t n = 0; n < ref.size(); ++n) {
+    const double d = map.distance(g.spec().voxelOfIndex(n));
+    const double e = std::abs(d - ref[n]);
+    c.max_err = std::max(c.max_err, e);
+    if (e > 1e-6) ++c.inexact;
+    ++c.total;
+    EXPECT_EQ(map.isBorder(g.spec().voxelOfIndex(n)), g.isBorderAtIndex(n));
+  }
+  return c;
+}
+
+// Random world of boxes and spheres inside the grid.
+cinepilot::PrimitiveField randomWorld(std::mt19937& rng, const cm::GridSpec& s, int n,
+                                      Eigen::Vector3d shift = Eigen::Vector3d::Zero()) {
+  cinepilot::PrimitiveField::Config cfg;
+  cfg.ground_z = s.origin.z() + 1.3 * s.resolution;
+  cinepilot::PrimitiveField world(cfg);
+  std::uniform_real_distribution<double> ux(s.origin.x(), s.maxCorner().x());
+  std::uniform_real_distribution<double> uz(s.origin.z(), s.maxCorner().z());
+  std::uniform_real_distribution<double> ur(0.5 * s.resolution, 3 * s.resolution);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d c(ux(rng), ux(rng), uz(rng));
+    if (i % 2 == 0) {
+      world.add(cinepilot::Sphere{c + shift, ur(rng)});
+    } else {
+      const Eigen::Vector3d h(ur(rng), ur(rng), ur(rng));
+      world.add(cinepilot::Box{c - h + shift, c + h + shift});
+    }
+  }
+  world.finalize();
+  return world;
+}
+
+// One "scan": rays in random directions from `sensor`, hits where the world is hit, misses
+// at max range otherwise (often leaving the grid).
+void scan(const cinepilot::PrimitiveField& world, const Eigen::Vector3d& sensor, int rays,
+          double max_range, std::mt19937& rng, cm::OccupancyGrid& g, cm::VoxelChanges& c) {
+  std::normal_distribution<double> n01;
+  for (int r = 0; r < rays; ++r) {
+    const Eigen::Vector3d dir = Eigen::Vector3d(n01(rng), n01(rng), n01(rng)).normalized();
+    const auto t = world.raycast(sensor, dir, max_range);
+    if (t) {
+      g.integrateRay(sensor, sensor + (*t + 1e-3) * dir, true, c);
+    } else {
+      g.integrateRay(sensor, sensor + max_range * dir, false, c);
+    }
+  }
+}
+
+}  // namespace
+
+TEST(DistanceMap, StartsAtMinusTruncation) {
+  cm::DistanceMap map(spec24(), 5.0);
+  EXPECT_DOUBLE_EQ(map.distance(V3i(3, 4, 5)), -5.0);
+  EXPECT_DOUBLE_EQ(map.distance(V3i(-1, 4, 5)), -5.0);
+  Eigen::Vector3d grad;
+  EXPECT_DOUBLE_EQ(map.interpolate(Eigen::Vector3d(0, 0, 3), &grad), -5.0);
+  EXPECT_EQ(grad, Eigen::Vector3d::Zero());
+  EXPECT_EQ(map.version(), 0u);
+  EXPECT_THROW(cm::DistanceMap(spec24(), 0.0), std::invalid_argument);
+  EXPECT_THROW(cm::DistanceMap(spec24(), NAN), std::invalid_argument);
+  EXPECT_THROW(cm::DistanceMap(spec24(0.01), 5.0), std::invalid_argument);  // > 255 voxels
+}
+
+TEST(DistanceMap, WallExample) {
+  // A free voxel next to a wall reads +1 m; the wall reads 0; unknown behind it negative.
+  cm::GridSpec s = spec24();
+  cm::OccupancyGrid g(s);
+  cm::DistanceMap map(s, 5.0);
+  cm::VoxelChanges c;
+  for (int y = 0; y < 24; ++y)
+    for (int z = 0; z < 24; ++z)
+      for (int x = 0; x < 10; ++x) g.setValue(V3i(x, y, z), x < 9 ? 0 : 255, c);
+  map.update(g, c);
+  EXPECT_DOUBLE_EQ(map.distance(V3i(9, 5, 5)), 0.0);
+  EXPECT_DOUBLE_EQ(map.distance(V3i(8, 5, 5)), 1.0);
+  EXPECT_DOUBLE_EQ(map.distance(V3i(6, 5, 5)), 3.0);
+  EXPECT_DOUBLE_EQ(map.distance(V3i(2, 5, 5)), 5.0);   // truncated
+  EXPECT_DOUBLE_EQ(map.distance(V3i(11, 5, 5)), -2.0);  // unknown behind the wall
+  EXPECT_DOUBLE_EQ(map.distance(V3i(20, 5, 5)), -5.0);
+  EXPECT_EQ(map.nearestBorder(V3i(8, 5, 5)), V3i(9, 5, 5));
+  EXPECT_FALSE(map.nearestBorder(V3i(1, 5, 5)).has_value());
+  EXPECT_GT(map.version(), 0u);
+  EXPECT_EQ(compare(map, g, 5.0).max_err, 0.0);
+}
+
+TEST(DistanceMap, RandomScanSequencesMatchBruteForceAfterEveryUpdate) {
+  std::mt19937 rng(2024);
+  for (int world_id = 0; world_id < 4; ++world_id) {
+    const double res = world_id % 2 == 0 ? 1.0 : 0.5;
+    const double trunc = (world_id < 2 ? 5.0 : 3.0) * res;
+    const cm::GridSpec s = spec24(res);
+    cm::OccupancyGrid g(s);
+    cm::DistanceMap map(s, trunc);
+    cinepilot::PrimitiveField world = randomWorld(rng, s, 10);
+    const cinepilot::PrimitiveField moved =
+        randomWorld(rng, s, 10, Eigen::Vector3d(3 * res, -2 * res, 0));
+    std::uniform_real_distribution<double> u(0.05, 0.95);
+    std::size_t inexact = 0, total = 0;
+    double max_err = 0;
+    for (int step = 0; step < 24; ++step) {
+      const cinepilot::PrimitiveField& w = step < 12 ? world : moved;  // obstacles move
+      // Sensors inside and (every 4th scan) outside the grid, so rays cross the boundary.
+      Eigen::Vector3d p;
+      do {
+        p = s.origin + Eigen::Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(
+                           s.size.cast<double>() * res);
+        if (step % 4 == 3) p.x() = s.origin.x() - 3 * res;
+      } while (w.distance(p) < 0.2);
+      cm::VoxelChanges c;
+      scan(w, p, 300, 30 * res, rng, g, c);
+      map.update(g, c);
+      const Compare r = compare(map, g, trunc);
+      max_err = std::max(max_err, r.max_err);
+      inexact += r.inexact;
+      total += r.total;
+      ASSERT_LE(r.max_err, 0.5 * res + 1e-9) << "world " << world_id << " step " << step;
+    }
+    // Exact almost everywhere.
+    EXPECT_LT(double(inexact) / double(total), 0.01) << "world " << world_id;
+  }
+}
+
+TEST(DistanceMap, PerRayUpdatesAndClearingMovedObstacle) {
+  // An obstacle seen, then removed from the world: later rays clear it and the distances
+  // recover; updates after every single ray.
+  std::mt19937 rng(5);
+  const cm::GridSpec s = spec24();
+  cm::OccupancyGrid g(s);
+  cm::DistanceMap map(s, 5.0);
+  cinepilot::PrimitiveField::Config cfg;
+  cfg.ground_z = std::nullopt;
+  cinepilot::PrimitiveField with_box(cfg), empty(cfg);
+  with_box.add(cinepilot::Box{Eigen::Vector3d(2, -3, 3), Eigen::Vector3d(4, 3, 9)});
+  with_box.finalize();
+  empty.finalize();
+  const Eigen::Vector3d sensor(-6.5, 0.3, 6.2);
+  std::uniform_real_distribution<double> ub(0, 1);
+  for (int phase = 0; phase < 2; ++phase) {
+    const auto& w = phase == 0 ? with_box : empty;
+    for (int n = 0; n < 40; ++n) {
+      cm::VoxelChanges c;
+      scan(w, sensor, 30, 40, rng, g, c);
+      for (int r = 0; r < 30; ++r) {  // rays aimed through the box volume
+        const Eigen::Vector3d target(2 + 2 * ub(rng), -3 + 6 * ub(rng), 3 + 6 * ub(rng));
+        const Eigen::Vector3d dir = (target - sensor).normalized();
+        const auto t = w.raycast(sensor, dir, 40);
+        g.integrateRay(sensor, sensor + (t ? *t + 1e-3 : 40.0) * dir, t.has_value(), c);
+      }
+      map.update(g, c);
+      if (n % 8 == 7) {
+        ASSERT_LE(compare(map, g, 5.0).max_err, 0.5 + 1e-9);
+      }
+    }
+  }
+  // The box is gone: its voxels became free (or at least not occupied) again.
+  const V3i box_voxel = *s.voxelAt(Eigen::Vector3d(2.5, 0.3, 6.2));
+  EXPECT_NE(g.state(box_voxel), cm::VoxelState::Occupied);
+  EXPECT_GT(map.distance(box_voxel), 0.0);
+
+  // Single rays, update after each.
+  for (int n = 0; n < 300; ++n) {
+    cm::VoxelChanges c;
+    scan(with_box, sensor, 1, 40, rng, g, c);
+    map.update(g, c);
+  }
+  EXPECT_LE(compare(map, g, 5.0).max_err, 0.5 + 1e-9);
+}
+
+TEST(DistanceMap, AccumulatedChangesAndResetAgree) {
+  std::mt19937 rng(9);
+  const cm::GridSpec s = spec24();
+  cm::OccupancyGrid g(s);
+  cm::DistanceMap incremental(s, 5.0);
+  cinepilot::PrimitiveField world = randomWorld(rng, s, 12);
+  cm::VoxelChanges c;  // three scans accumulated into one update
+  for (int k = 0; k < 3; ++k) scan(world, Eigen::Vector3d(0.3, 0.2, 8.1 + k), 400, 40, rng, g, c);
+  incremental.update(g, c);
+  cm::DistanceMap fresh(s, 5.0);
+  fresh.reset(g);
+  for (std::size_t n = 0; n < s.numVoxels(); ++n) {
+    const V3i v = s.voxelOfIndex(n);
+    ASSERT_NEAR(incremental.distance(v), fresh.distance(v), 0.5);
+  }
+  EXPECT_LE(compare(fresh, g, 5.0).max_err, 0.5 + 1e-9);
+}
+
+TEST(DistanceMap, VersionCopyAndSpecMismatch) {
+  const cm::GridSpec s = spec24();
+  cm::OccupancyGrid g(s);
+  cm::DistanceMap map(s, 5.0);
+  cm::VoxelChanges c;
+  map.update(g, c);
+  EXPECT_EQ(map.version(), 0u);  // nothing changed
+  g.integrateRay({0.5, 0.5, 5.5}, {6.5, 0.5, 5.5}, true, c);
+  map.update(g, c);
+  EXPECT_EQ(map.version(), 1u);
+  const cm::DistanceMap snapshot = map;
+  c.clear();
+  g.integrateRay({0.5, 0.5, 5.5}, {0.5, 6.5, 5.5}, true, c);
+  map.update(g, c);
+  EXPECT_EQ(map.version(), 2u);
+  EXPECT_EQ(snapshot.version(), 1u);
+  const V3i probe = *s.voxelAt({0.5, 5.5, 5.5});
+  EXPECT_NE(snapshot.distance(probe), map.distance(probe));
+  EXPECT_GT(map.memoryBytes(), 7 * s.numVoxels() - 1);
+
+  cm::GridSpec other = s;
+  other.origin.x() += 1;
+  cm::OccupancyGrid g2(other);
+  EXPECT_THROW(map.update(g2, c), std::invalid_argument);
+}
+
+TEST(DistanceMap, InterpolateMatchesVoxelsAndGradientMatchesFiniteDifferences) {
+  std::mt19937 rng(3);
+  const cm::GridSpec s = spec24(0.5);
+  cm::OccupancyGrid g(s);
+  cm::DistanceMap map(s, 2.5);
+  cinepilot::PrimitiveField world = randomWorld(rng, s, 10);
+  cm::VoxelChanges c;
+  for (int k = 0; k < 4; ++k) scan(world, Eigen::Vector3d(0.1, 0.2, 2.0 + 0.3 * k), 800, 20, rng, g, c);
+  map.update(g, c);
+
+  // At voxel centres interpolation returns the voxel value.
+  for (int n = 0; n < 200; ++n) {
+    const V3i v(1 + int(rng() % 22), 1 + int(rng() % 22), 1 + int(rng() % 22));
+    EXPECT_NEAR(map.interpolate(s.centre(v)), map.distance(v), 1e-9);
+    EXPECT_NEAR(map.distance(s.centre(v)), map.distance(v), 1e-9);  // the SDF override
+  }
+  // Analytic gradient vs central differences, away from the cell faces of the interpolation
+  // lattice (where trilinear interpolation is only C0).
+  std::uniform_real_distribution<double> u(0.02, 0.98);
+  int checked = 0, nonzero = 0;
+  const double h = 1e-6;
+  for (int n = 0; n < 2000; ++n) {
+    const Eigen::Vector3d p =
+        s.origin + Eigen::Vector3d(u(rng), u(rng), u(rng)).cwiseProduct(s.size.cast<double>() * 0.5);
+    const Eigen::Vector3d l = (p - s.origin) / s.resolution - Eigen::Vector3d::Constant(0.5);
+    const Eigen::Vector3d frac = l - l.array().floor().matrix();
+    if ((frac.array() < 1e-4).any() || (frac.array() > 1 - 1e-4).any()) continue;
+    Eigen::Vector3d grad;
+    map.interpolate(p, &grad);
+    Eigen::Vector3d fd;
+    for (int a = 0; a < 3; ++a) {
+      Eigen::Vector3d e = Eigen::Vector3d::Zero();
+      e[a] = h;
+      fd[a] = (map.interpolate(p + e) - map.interpolate(p - e)) / (2 * h);
+    }
+    EXPECT_NEAR((grad - fd).norm(), 0.0, 1e-5) << p.transpose();
+    ++checked;
+    nonzero += grad.norm() > 1e-3;
+  }
+  EXPECT_GT(checked, 1500);
+  EXPECT_GT(nonzero, 100);  // the test exercises real slopes
+
+  // Outside the grid and non-finite input: -truncation, zero gradient.
+  Eigen::Vector3d grad(1, 1, 1);
+  EXPECT_DOUBLE_EQ(map.interpolate(s.maxCorner() + Eigen::Vector3d(0.1, 0, 0), &grad), -2.5);
+  EXPECT_EQ(grad, Eigen::Vector3d::Zero());
+  grad.setOnes();
+  EXPECT_DOUBLE_EQ(map.distance(Eigen::Vector3d(NAN, 0, 0), &grad), -2.5);
+  EXPECT_EQ(grad, Eigen::Vector3d::Zero());
+  // Through the base-class interface.
+  const cinepilot::SignedDistanceField& sdf = map;
+  EXPECT_DOUBLE_EQ(sdf.distance(Eigen::Vector3d(1e9, 0, 0)), -2.5);
+}
