@@ -1,0 +1,124 @@
+#pragma once
+/// @file
+/// `ActorLocalizer`: the single-threaded vision facade the camera thread calls once per frame:
+/// detect (every N frames or on loss) / track -> ground projection -> filter -> heading, and
+/// the forecast the planner consumes. Works with any `vision::Detector` (NanoDet, HOG, or the
+/// simulator's SimulatedDetector).
+
+#include <memory>
+#include <optional>
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include "cinepilot/core/camera_model.hpp"
+#include "cinepilot/core/types.hpp"
+#include "cinepilot/vision/actor_filter.hpp"
+#include "cinepilot/vision/detector.hpp"
+#include "cinepilot/vision/dnn_detector.hpp"
+#include "cinepilot/vision/gimbal_controller.hpp"
+#include "cinepilot/vision/ground_projector.hpp"
+#include "cinepilot/vision/heading_estimator.hpp"
+#include "cinepilot/vision/tracker.hpp"
+
+namespace cinepilot::vision {
+
+struct ActorLocalizerConfig {
+  TrackerConfig tracker;
+  GroundProjectorConfig ground;
+  ActorFilterConfig filter;
+  /// Pick the filter's motion model from the tracked class (CV for people, CTRV for vehicles);
+  /// false keeps filter.model.
+  bool auto_motion_model = true;
+  double person_centre_height_m = 0.9;   ///< [m] forecast z above the ground for people
+  double vehicle_centre_height_m = 0.75; ///< [m] ... for vehicles (CTRV classes)
+  VelocityHeadingConfig velocity_heading;
+  bool use_cnn_heading = false;          ///< build a CnnHeadingEstimator from cnn_heading
+  CnnHeadingConfig cnn_heading;
+  GimbalControllerConfig gimbal;
+};
+
+/// Everything the YAML `vision:` section configures.
+struct VisionConfig {
+  DetectorConfig detector;
+  ActorLocalizerConfig localizer;
+};
+
+/// Per-stage wall times of one `process` call.
+struct StageTimesMs {
+  double detection = 0;          ///< detector (0 on frames it did not run)
+  double tracking = 0;           ///< KCF/CSRT update and re-initialisation
+  double heading = 0;            ///< heading estimators
+  double kf = 0;                 ///< filter predict/update
+  double ground_projection = 0;  ///< ray cast of the box
+  double total = 0;
+};
+
+struct FrameResult {
+  double stamp_s = 0;
+  TrackOutput track;                          ///< box, state, class, detector flags
+  std::optional<GroundHit> ground;            ///< world measurement (box bottom on the ground)
+  Eigen::Matrix2d measurement_cov = Eigen::Matrix2d::Zero();  ///< [m^2] its noise
+  bool measurement_accepted = false;          ///< the filter took it (not gated out)
+  std::optional<HeadingMeasurement> heading_cnn;
+  std::optional<HeadingMeasurement> heading_velocity;
+  bool filter_initialised = false;
+  ActorState state;                           ///< filtered state (valid if filter_initialised)
+  StageTimesMs times_ms;
+};
+
+class ActorLocalizer {
+ public:
+  /// @param detector required (throws std::invalid_argument if null); shared so the caller may
+  ///        keep feeding a simulated detector its ground truth.
+  /// @param heading_cnn optional image heading estimator; when null and
+  ///        config.use_cnn_heading is set, one is built from config.cnn_heading (throws
+  ///        std::runtime_error if its model is missing).
+  ActorLocalizer(const ActorLocalizerConfig& config, const CameraModel& camera,
+                 std::shared_ptr<Detector> detector,
+                 std::shared_ptr<HeadingEstimator> heading_cnn = nullptr);
+  ~ActorLocalizer();
+
+  /// Processes one camera frame taken at stamp_s with camera pose T_W_C. An empty frame is
+  /// passed to the detector only with tracker.backend == "none" (a simulated detector may not
+  /// need pixels); otherwise it only advances the filter.
+  FrameResult process(const cv::Mat& bgr, double stamp_s, const Eigen::Isometry3d& T_W_C);
+
+  /// n + 1 actor poses at dt from the latest filter time (poses[0] = now); empty poses before
+  /// the first measurement.
+  ActorForecast forecast(int n, double dt) const;
+
+  /// One gimbal step towards keeping the last frame's actor box centre at the configured
+  /// screen position (no target -> the rate decays).
+  GimbalCommand gimbalStep(const FrameResult& result, const GimbalAngles& current, double dt);
+
+  void reset();
+  const ActorFilter& filter() const { return filter_; }
+  const GroundProjector& groundProjector() const { return projector_; }
+  ActorTracker& tracker() { return tracker_; }
+  const ActorLocalizerConfig& config() const { return config_; }
+
+ private:
+  ActorLocalizerConfig config_;
+  CameraModel camera_;
+  std::shared_ptr<Detector> detector_;
+  std::shared_ptr<HeadingEstimator> heading_cnn_;
+  ActorTracker tracker_;
+  GroundProjector projector_;
+  ActorFilter filter_;
+  VelocityHeadingEstimator heading_velocity_;
+  GimbalController gimbal_;
+  int filter_track_id_ = -1;
+};
+
+/// Parses the `vision:` section of a YAML document. Without a `vision` key the root is parsed
+/// when it has any of the section keys (detector, tracker, ground, filter, heading, gimbal),
+/// else the defaults are returned (a file for other modules). Missing keys keep their defaults;
+/// `_deg` variants of angle keys are accepted (see config/vision.yaml).
+/// @throws std::invalid_argument naming the key for unknown keys, wrong types or bad values.
+VisionConfig parseVisionConfig(const std::string& yaml_text);
+/// Reads a YAML file and parses it with parseVisionConfig.
+/// @throws std::invalid_argument (as above, prefixed with the path) or when it cannot be read.
+VisionConfig loadVisionConfig(const std::string& path);
+
+}  // namespace cinepilot::vision

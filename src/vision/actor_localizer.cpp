@@ -1,0 +1,126 @@
+#include "cinepilot/vision/actor_localizer.hpp"
+
+#include <chrono>
+#include <stdexcept>
+
+namespace cinepilot::vision {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+}  // namespace
+
+ActorLocalizer::ActorLocalizer(const ActorLocalizerConfig& config, const CameraModel& camera,
+                               std::shared_ptr<Detector> detector,
+                               std::shared_ptr<HeadingEstimator> heading_cnn)
+    : config_(config),
+      camera_(camera),
+      detector_(std::move(detector)),
+      heading_cnn_(std::move(heading_cnn)),
+      tracker_(config.tracker, detector_),
+      projector_(camera, config.ground),
+      filter_(config.filter),
+      heading_velocity_(config.velocity_heading),
+      gimbal_(config.gimbal) {
+  if (!detector_) throw std::invalid_argument("ActorLocalizer: detector must not be null");
+  if (!heading_cnn_ && config_.use_cnn_heading) {
+    heading_cnn_ = std::make_shared<CnnHeadingEstimator>(config_.cnn_heading);
+  }
+}
+
+ActorLocalizer::~ActorLocalizer() = default;
+
+void ActorLocalizer::reset() {
+  tracker_.reset();
+  filter_.reset();
+  gimbal_.reset();
+  filter_track_id_ = -1;
+}
+
+FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
+                                    const Eigen::Isometry3d& T_W_C) {
+  const auto t_start = Clock::now();
+  FrameResult r;
+  r.stamp_s = stamp_s;
+
+  if (!bgr.empty() || config_.tracker.backend == "none") {
+    r.track = tracker_.update(bgr, stamp_s);
+    r.times_ms.detection = r.track.detection_ms;
+    r.times_ms.tracking = r.track.tracking_ms;
+  }
+
+  // A new target: the filter restarts with the model and centre height of its class.
+  if (r.track.track_id != filter_track_id_ && r.track.valid) {
+    filter_track_id_ = r.track.track_id;
+    ActorFilterConfig fc = config_.filter;
+    if (config_.auto_motion_model) fc.model = motionModelForClass(r.track.class_id);
+    fc.actor_centre_height_m = fc.model == MotionModel::kCtrv ? config_.vehicle_centre_height_m
+                                                              : config_.person_centre_height_m;
+    filter_ = ActorFilter(fc);
+  }
+
+  if (r.track.valid) {
+    const auto t0 = Clock::now();
+    r.ground = projector_.projectBox(r.track.box_px, T_W_C);
+    r.times_ms.ground_projection = msSince(t0);
+  }
+
+  {
+    const auto t0 = Clock::now();
+    if (r.ground) {
+      r.measurement_cov = filter_.measurementCovariance(
+          r.ground->range_m, r.ground->depression_rad, r.ground->ray_W.head<2>(), camera_.fx_px);
+      r.measurement_accepted = filter_.updatePosition(stamp_s, r.ground->p_W.head<2>(),
+                                                      r.measurement_cov, r.ground->p_W.z());
+    } else {
+      filter_.predictTo(stamp_s);
+    }
+    r.times_ms.kf = msSince(t0);
+  }
+
+  if (filter_.initialised()) {
+    const auto t0 = Clock::now();
+    const ActorState s = filter_.state();
+    HeadingInput in;
+    in.bgr = bgr.empty() ? nullptr : &bgr;
+    in.box_px = r.track.box_px;
+    in.T_W_C = T_W_C;
+    in.velocity_W_mps = s.velocity_W;
+    in.velocity_cov = s.velocity_cov;
+    // CTRV carries the heading in its state already; only the CV model needs the velocity's.
+    if (filter_.config().model == MotionModel::kConstantVelocity) {
+      r.heading_velocity = heading_velocity_.estimate(in);
+      if (r.heading_velocity) {
+        filter_.updateHeading(stamp_s, r.heading_velocity->yaw_W_rad, r.heading_velocity->sigma_rad);
+      }
+    }
+    if (heading_cnn_ && r.track.valid && in.bgr) {
+      r.heading_cnn = heading_cnn_->estimate(in);
+      if (r.heading_cnn) {
+        filter_.updateHeading(stamp_s, r.heading_cnn->yaw_W_rad, r.heading_cnn->sigma_rad);
+      }
+    }
+    r.times_ms.heading = msSince(t0);
+  }
+
+  r.filter_initialised = filter_.initialised();
+  if (r.filter_initialised) r.state = filter_.state();
+  r.times_ms.total = msSince(t_start);
+  return r;
+}
+
+ActorForecast ActorLocalizer::forecast(int n, double dt) const { return filter_.forecast(n, dt); }
+
+GimbalCommand ActorLocalizer::gimbalStep(const FrameResult& result, const GimbalAngles& current,
+                                         double dt) {
+  std::optional<Eigen::Vector2d> target;
+  if (result.track.valid) {
+    const cv::Rect2d& b = result.track.box_px;
+    target = Eigen::Vector2d(b.x + 0.5 * b.width, b.y + 0.5 * b.height);
+  }
+  return gimbal_.update(target, camera_, current, dt);
+}
+
+}  // namespace cinepilot::vision
