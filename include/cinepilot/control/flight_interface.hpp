@@ -20,6 +20,9 @@ struct Setpoint {
   Eigen::Vector3d velocity_W = Eigen::Vector3d::Zero();     ///< [m/s] feed-forward
   double yaw_rad = 0;                                       ///< [rad] body yaw in W
   bool hold = false;  ///< true: hold the current position (velocity zero), ignore the rest
+  /// [rad/s] yaw-rate feed-forward (0 when unknown). Last, so positional initialisers
+  /// written before it was added keep their meaning.
+  double yaw_rate_radps = 0;
 };
 
 /// Implementations must make every method safe to call from the flight-control thread; they

@@ -1,0 +1,195 @@
+#pragma once
+/// @file
+/// The flight-control stage's algorithm: sample the planner's latest `Trajectory` at the
+/// current time into a position / velocity / yaw `Setpoint`, and gate it for safety against the
+/// current signed distance field (DESIGN.md section 5: refuse setpoints inside known obstacles,
+/// hold position when the plan is stale or missing).
+///
+/// Example (one tick of the flight-control thread, at `config.rate_hz`):
+/// @code
+///   TrajectoryFollower follower(config);            // once; config.validate() checked before
+///   const FollowResult r = follower.update(clock.now(), vehicle.state(),
+///                                          trajectory.get(), map.get());
+///   vehicle.sendSetpoint(r.setpoint);               // r.status says why if r.setpoint.hold
+/// @endcode
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include <Eigen/Core>
+
+#include "cinepilot/control/flight_interface.hpp"
+#include "cinepilot/core/types.hpp"
+#include "cinepilot/msg/vehicle_state.hpp"
+
+namespace cinepilot::control {
+
+/// How positions between waypoints are interpolated.
+enum class Interpolation : std::uint8_t {
+  /// Piecewise linear; velocity = segment difference / dt (discontinuous at waypoints).
+  kLinear,
+  /// Uniform Catmull-Rom (cubic Hermite with central-difference tangents): passes through
+  /// every waypoint, C1 continuous; the velocity at a waypoint is the central difference
+  /// (q_{i+1} - q_{i-1}) / (2 dt). Reproduces straight constant-speed motion exactly.
+  kCubic,
+};
+
+/// Why the follower produced what it produced. Values from kHoldNoTrajectory on are holds.
+enum class FollowStatus : std::uint8_t {
+  kTracking = 0,         ///< setpoint sampled from the trajectory
+  kEndOfTrajectory,      ///< now is past the last waypoint: setpoint = last waypoint, v = 0
+  kHoldNoTrajectory,     ///< no trajectory (null, or no waypoints)
+  kHoldStale,            ///< trajectory older than stale_timeout_s (or too far in the future)
+  kHoldInvalidTrajectory,///< non-finite values, dt <= 0, or yaw size != waypoint count
+  kHoldInvalidInput,     ///< non-finite time or vehicle position
+  kHoldNoMap,            ///< require_map is set and no distance field was given
+  kHoldUnsafeSetpoint,   ///< setpoint's distance to obstacles is below safety_margin_m
+  kHoldUnsafePath,       ///< the straight segment from the vehicle to the setpoint is unsafe
+};
+inline constexpr std::size_t kFollowStatusCount = 9;
+
+/// Short stable name ("tracking", "hold_stale", ...) for logs and report.json.
+std::string_view toString(FollowStatus status);
+
+/// True for the statuses that make the follower hold position.
+constexpr bool isHold(FollowStatus status) {
+  return static_cast<std::uint8_t>(status) >=
+         static_cast<std::uint8_t>(FollowStatus::kHoldNoTrajectory);
+}
+
+/// Position, velocity and yaw of a trajectory at one time (no safety checks).
+struct TrajectorySample {
+  Eigen::Vector3d position_W = Eigen::Vector3d::Zero();  ///< [m]
+  Eigen::Vector3d velocity_W = Eigen::Vector3d::Zero();  ///< [m/s]
+  double yaw_rad = 0;                                    ///< [rad] in (-pi, pi]
+  double yaw_rate_radps = 0;                             ///< [rad/s]
+  bool past_end = false;  ///< t was after the last waypoint (clamped there, velocity zero)
+  bool has_yaw = false;   ///< false when the trajectory carries no yaw values
+};
+
+/// Samples `trajectory` at time `t_s`.
+///
+/// Knots: q_0 at t0 (from `q0_W`, or extrapolated as 2 q_1 - q_2 when not given, q_1 when
+/// there is a single waypoint), q_i = waypoints.row(i-1) at t0 + i dt. Times before t0 are
+/// clamped to t0; after t0 + n dt to the last waypoint with zero velocity (`past_end`).
+/// Yaw is interpolated linearly along the shortest arc between per-waypoint yaws (yaw[0] is
+/// used for q_0), with the matching yaw rate.
+/// @pre trajectory has >= 1 waypoint, dt > 0, finite values; yaw empty or of size n
+/// (`TrajectoryFollower` checks this and holds otherwise; here it is the caller's job).
+TrajectorySample sampleTrajectory(const Trajectory& trajectory, double t_s,
+                                  Interpolation interpolation,
+                                  const Eigen::Vector3d* q0_W = nullptr);
+
+/// Samples the latest trajectory and gates the result for safety. Single-threaded: no threads,
+/// no locks, no allocation in `update` (after construction); call it from the flight-control
+/// thread only. Copyable (copies carry the statistics).
+///
+/// Safety gate, in order (the first failing check decides the status):
+/// 1. inputs finite; trajectory present, well formed, and not stale
+///    (`now - t0 <= stale_timeout_s`, and `t0 - now <= stale_timeout_s` for clock skew);
+/// 2. the sampled setpoint has distance >= safety_margin_m in the distance field;
+/// 3. the straight segment from the vehicle to the setpoint, sampled every
+///    min(length / min_segment_samples, safety_margin_m) metres (at most max_segment_samples
+///    points), keeps distance >= min(safety_margin_m, distance at the vehicle). The second term
+///    lets a vehicle that drifted inside the margin move out, but never deeper. With a
+///    1-Lipschitz field and that spacing the whole segment keeps at least half the required
+///    clearance between samples.
+/// Non-finite distances count as unsafe.
+///
+/// Holding: `setpoint.hold = true`, velocity zero, position = the vehicle position when the
+/// hold began (latched, so the vehicle does not creep with its own estimate while holding),
+/// yaw = the vehicle's yaw then. The latch is released as soon as a safe sample is tracked.
+class TrajectoryFollower {
+ public:
+  struct Config {
+    /// [Hz] rate at which the caller runs `update` (DESIGN.md: >= 20 Hz). The follower does
+    /// not time itself; this is the contract the runtime schedules with (`period_s()`).
+    double rate_hz = 50.0;
+    /// [m] minimum signed distance required at the setpoint and along the path to it. Set it
+    /// to the vehicle radius plus the map's error; the planner keeps a larger margin
+    /// (its epsilon) so this gate only triggers on real trouble.
+    double safety_margin_m = 0.6;
+    /// [s] a trajectory whose t0 is older than this is stale -> hold. The planner replans at
+    /// >= 5 Hz, so 1 s means several missed plans.
+    double stale_timeout_s = 1.0;
+    /// Interpolation between waypoints.
+    Interpolation interpolation = Interpolation::kCubic;
+    /// If true a missing distance field (nullptr) holds position; if false the safety gate is
+    /// skipped without a map (bench tests only).
+    bool require_map = true;
+    /// Fewest samples on the vehicle-to-setpoint segment (>= 1).
+    int min_segment_samples = 4;
+    /// Most samples on that segment (bounds the cost: one distance query each).
+    int max_segment_samples = 64;
+    /// [m/s] feed-forward velocity is clipped to this norm (a sanity bound, not a limit the
+    /// planner should rely on).
+    double max_feedforward_speed_mps = 15.0;
+
+    /// @return empty if valid, else a message naming the field, its value and the rule.
+    std::optional<std::string> validate() const;
+    /// One line with every field, for the run log.
+    std::string toString() const;
+    /// Control period [s] = 1 / rate_hz.
+    double period_s() const { return 1.0 / rate_hz; }
+  };
+
+  /// Per-status counters since construction or `resetStats()`.
+  struct Stats {
+    std::uint64_t updates = 0;
+    std::array<std::uint64_t, kFollowStatusCount> by_status{};  ///< indexed by FollowStatus
+    double min_setpoint_clearance_m = 0;  ///< smallest clearance of a tracked setpoint; +inf if none
+    std::uint64_t count(FollowStatus s) const { return by_status[static_cast<std::size_t>(s)]; }
+    std::uint64_t holds() const;
+  };
+
+  /// Default configuration.
+  TrajectoryFollower() : TrajectoryFollower(Config{}) {}
+  /// @throws std::invalid_argument with `config.validate()`'s message if the config is invalid.
+  explicit TrajectoryFollower(const Config& config);
+
+  const Config& config() const { return config_; }
+
+  /// Result of one tick.
+  struct Result {
+    Setpoint setpoint;
+    FollowStatus status = FollowStatus::kHoldNoTrajectory;
+    /// [m] distance of the sampled setpoint in the field (NaN when not evaluated: no map, or
+    /// the check did not get that far).
+    double setpoint_clearance_m = 0;
+  };
+
+  /// One control tick.
+  /// @param now_s current time [s] on the pipeline clock (same time base as trajectory t0).
+  /// @param state latest vehicle state (position and yaw are used).
+  /// @param trajectory latest trajectory, or null when the planner has none.
+  /// @param map current distance field, or null (see Config::require_map).
+  /// @param q0_W the trajectory's start q_0 if known (see sampleTrajectory); may be null.
+  /// Never throws; bad inputs produce a hold with the matching status.
+  Result update(double now_s, const VehicleState& state, const Trajectory* trajectory,
+                const SignedDistanceField* map, const Eigen::Vector3d* q0_W = nullptr);
+
+  const Stats& stats() const { return stats_; }
+  void resetStats();
+  /// Status of the last `update` (kHoldNoTrajectory before the first).
+  FollowStatus lastStatus() const { return last_status_; }
+
+ private:
+  Result hold(FollowStatus status, double now_s, const VehicleState& state, double clearance_m);
+  FollowStatus checkPath(const Eigen::Vector3d& from_W, const Eigen::Vector3d& to_W,
+                         const SignedDistanceField& map) const;
+
+  Config config_;
+  Stats stats_;
+  FollowStatus last_status_ = FollowStatus::kHoldNoTrajectory;
+  bool holding_ = false;
+  Eigen::Vector3d hold_position_W_ = Eigen::Vector3d::Zero();
+  double hold_yaw_rad_ = 0;
+};
+
+/// Convenience alias: the flight-control stage's class under the name used in the issue.
+using FlightController = TrajectoryFollower;
+
+}  // namespace cinepilot::control

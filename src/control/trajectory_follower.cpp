@@ -1,0 +1,283 @@
+#include "cinepilot/control/trajectory_follower.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "cinepilot/core/frames.hpp"
+
+namespace cinepilot::control {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Slack on the path check so a vehicle sliding along an obstacle at constant distance is not
+// refused for rounding noise.
+constexpr double kPathToleranceM = 1e-6;
+
+// Knot k of the trajectory (k = 0..n): q_0 = start, q_k = waypoints.row(k-1). Indices outside
+// [0, n] are extrapolated linearly from the two nearest knots.
+struct Knots {
+  const Trajectory& trajectory;
+  Eigen::Vector3d q0;
+  int n;
+
+  Eigen::Vector3d at(int k) const {
+    if (k < 0) return 2.0 * at(0) - at(1);
+    if (k > n) return 2.0 * at(n) - at(n - 1);
+    if (k == 0) return q0;
+    return trajectory.waypoints.row(k - 1).transpose();
+  }
+};
+
+double yawKnot(const Trajectory& trajectory, int k) {
+  return trajectory.yaw[static_cast<std::size_t>(std::max(k, 1) - 1)];
+}
+
+bool finite(const Eigen::Vector3d& v) { return v.allFinite(); }
+
+}  // namespace
+
+std::string_view toString(FollowStatus status) {
+  switch (status) {
+    case FollowStatus::kTracking: return "tracking";
+    case FollowStatus::kEndOfTrajectory: return "end_of_trajectory";
+    case FollowStatus::kHoldNoTrajectory: return "hold_no_trajectory";
+    case FollowStatus::kHoldStale: return "hold_stale";
+    case FollowStatus::kHoldInvalidTrajectory: return "hold_invalid_trajectory";
+    case FollowStatus::kHoldInvalidInput: return "hold_invalid_input";
+    case FollowStatus::kHoldNoMap: return "hold_no_map";
+    case FollowStatus::kHoldUnsafeSetpoint: return "hold_unsafe_setpoint";
+    case FollowStatus::kHoldUnsafePath: return "hold_unsafe_path";
+  }
+  return "unknown";
+}
+
+TrajectorySample sampleTrajectory(const Trajectory& trajectory, double t_s,
+                                  Interpolation interpolation, const Eigen::Vector3d* q0_W) {
+  const int n = trajectory.size();
+  TrajectorySample out;
+  if (n <= 0 || !(trajectory.dt > 0)) {
+    return out;
+  }
+  Eigen::Vector3d q0;
+  if (q0_W != nullptr) {
+    q0 = *q0_W;
+  } else if (n >= 2) {
+    q0 = 2.0 * trajectory.waypoints.row(0).transpose() - trajectory.waypoints.row(1).transpose();
+  } else {
+    q0 = trajectory.waypoints.row(0).transpose();
+  }
+  const Knots knots{trajectory, q0, n};
+  out.has_yaw = !trajectory.yaw.empty();
+
+  const double dt = trajectory.dt;
+  const double s = std::isfinite(t_s) ? (t_s - trajectory.t0) / dt : 0.0;
+  if (s > n) {
+    out.position_W = knots.at(n);
+    out.velocity_W.setZero();
+    out.past_end = true;
+    if (out.has_yaw) out.yaw_rad = wrapAngle(yawKnot(trajectory, n));
+    return out;
+  }
+  const double s_clamped = std::max(s, 0.0);
+  const int k = std::min(static_cast<int>(std::floor(s_clamped)), n - 1);
+  const double u = s_clamped - k;
+
+  const Eigen::Vector3d p1 = knots.at(k);
+  const Eigen::Vector3d p2 = knots.at(k + 1);
+  if (interpolation == Interpolation::kLinear) {
+    out.position_W = p1 + u * (p2 - p1);
+    out.velocity_W = (p2 - p1) / dt;
+  } else {
+    // Cubic Hermite on the unit interval with Catmull-Rom tangents (per unit of u).
+    const Eigen::Vector3d m1 = 0.5 * (p2 - knots.at(k - 1));
+    const Eigen::Vector3d m2 = 0.5 * (knots.at(k + 2) - p1);
+    const double u2 = u * u, u3 = u2 * u;
+    out.position_W = (2 * u3 - 3 * u2 + 1) * p1 + (u3 - 2 * u2 + u) * m1 +
+                     (-2 * u3 + 3 * u2) * p2 + (u3 - u2) * m2;
+    out.velocity_W = ((6 * u2 - 6 * u) * p1 + (3 * u2 - 4 * u + 1) * m1 +
+                      (-6 * u2 + 6 * u) * p2 + (3 * u2 - 2 * u) * m2) /
+                     dt;
+  }
+  if (out.has_yaw) {
+    const double y1 = yawKnot(trajectory, k);
+    const double dy = wrapAngle(yawKnot(trajectory, k + 1) - y1);
+    out.yaw_rad = wrapAngle(y1 + u * dy);
+    out.yaw_rate_radps = dy / dt;
+  }
+  return out;
+}
+
+std::optional<std::string> TrajectoryFollower::Config::validate() const {
+  std::ostringstream msg;
+  if (!(rate_hz >= 20.0 && rate_hz <= 1000.0)) {
+    msg << "control.rate_hz = " << rate_hz << " must be in [20, 1000] Hz";
+  } else if (!(safety_margin_m > 0.0 && safety_margin_m <= 10.0)) {
+    msg << "control.safety_margin_m = " << safety_margin_m << " must be in (0, 10] m";
+  } else if (!(stale_timeout_s > 0.0 && stale_timeout_s <= 10.0)) {
+    msg << "control.stale_timeout_s = " << stale_timeout_s << " must be in (0, 10] s";
+  } else if (interpolation != Interpolation::kLinear && interpolation != Interpolation::kCubic) {
+    msg << "control.interpolation = " << static_cast<int>(interpolation)
+        << " must be linear or cubic";
+  } else if (min_segment_samples < 1 || min_segment_samples > 1000) {
+    msg << "control.min_segment_samples = " << min_segment_samples << " must be in [1, 1000]";
+  } else if (max_segment_samples < min_segment_samples || max_segment_samples > 10000) {
+    msg << "control.max_segment_samples = " << max_segment_samples
+        << " must be in [min_segment_samples = " << min_segment_samples << ", 10000]";
+  } else if (!(max_feedforward_speed_mps > 0.0 && max_feedforward_speed_mps <= 50.0)) {
+    msg << "control.max_feedforward_speed_mps = " << max_feedforward_speed_mps
+        << " must be in (0, 50] m/s";
+  } else {
+    return std::nullopt;
+  }
+  return msg.str();
+}
+
+std::string TrajectoryFollower::Config::toString() const {
+  std::ostringstream s;
+  s << "control: rate_hz=" << rate_hz << " safety_margin_m=" << safety_margin_m
+    << " stale_timeout_s=" << stale_timeout_s
+    << " interpolation=" << (interpolation == Interpolation::kLinear ? "linear" : "cubic")
+    << " require_map=" << (require_map ? "true" : "false")
+    << " segment_samples=[" << min_segment_samples << ", " << max_segment_samples << "]"
+    << " max_feedforward_speed_mps=" << max_feedforward_speed_mps;
+  return s.str();
+}
+
+std::uint64_t TrajectoryFollower::Stats::holds() const {
+  std::uint64_t total = 0;
+  for (std::size_t i = 0; i < kFollowStatusCount; ++i) {
+    if (isHold(static_cast<FollowStatus>(i))) total += by_status[i];
+  }
+  return total;
+}
+
+TrajectoryFollower::TrajectoryFollower(const Config& config) : config_(config) {
+  if (const auto error = config_.validate()) {
+    throw std::invalid_argument("TrajectoryFollower: " + *error);
+  }
+  resetStats();
+}
+
+void TrajectoryFollower::resetStats() {
+  stats_ = Stats{};
+  stats_.min_setpoint_clearance_m = std::numeric_limits<double>::infinity();
+}
+
+TrajectoryFollower::Result TrajectoryFollower::hold(FollowStatus status, double now_s,
+                                                    const VehicleState& state,
+                                                    double clearance_m) {
+  if (!holding_) {
+    holding_ = true;
+    // Latch where we are; if the estimate is unusable keep the previous latch (or zero:
+    // Setpoint::hold tells the vehicle to ignore the position anyway).
+    if (finite(state.position_W)) hold_position_W_ = state.position_W;
+    if (std::isfinite(state.yaw_rad)) hold_yaw_rad_ = wrapAngle(state.yaw_rad);
+  }
+  Result r;
+  r.status = status;
+  r.setpoint_clearance_m = clearance_m;
+  r.setpoint.timestamp = std::isfinite(now_s) ? now_s : state.timestamp;
+  r.setpoint.hold = true;
+  r.setpoint.position_W = hold_position_W_;
+  r.setpoint.velocity_W.setZero();
+  r.setpoint.yaw_rad = hold_yaw_rad_;
+  r.setpoint.yaw_rate_radps = 0;
+  ++stats_.updates;
+  ++stats_.by_status[static_cast<std::size_t>(status)];
+  last_status_ = status;
+  return r;
+}
+
+FollowStatus TrajectoryFollower::checkPath(const Eigen::Vector3d& from_W,
+                                           const Eigen::Vector3d& to_W,
+                                           const SignedDistanceField& map) const {
+  const double length = (to_W - from_W).norm();
+  if (length < 1e-9) {
+    return FollowStatus::kTracking;
+  }
+  const double d_vehicle = map.distance(from_W);
+  const double required = std::isfinite(d_vehicle)
+                              ? std::min(config_.safety_margin_m, d_vehicle)
+                              : config_.safety_margin_m;
+  const double spacing =
+      std::min(length / config_.min_segment_samples, config_.safety_margin_m);
+  const int samples = std::clamp(static_cast<int>(std::ceil(length / spacing)),
+                                 config_.min_segment_samples, config_.max_segment_samples);
+  // j = samples is the setpoint itself, already checked by the caller.
+  for (int j = 1; j < samples; ++j) {
+    const double f = static_cast<double>(j) / samples;
+    const double d = map.distance(from_W + f * (to_W - from_W));
+    if (!std::isfinite(d) || d < required - kPathToleranceM) {
+      return FollowStatus::kHoldUnsafePath;
+    }
+  }
+  return FollowStatus::kTracking;
+}
+
+TrajectoryFollower::Result TrajectoryFollower::update(double now_s, const VehicleState& state,
+                                                      const Trajectory* trajectory,
+                                                      const SignedDistanceField* map,
+                                                      const Eigen::Vector3d* q0_W) {
+  if (!std::isfinite(now_s) || !finite(state.position_W) || !std::isfinite(state.yaw_rad)) {
+    return hold(FollowStatus::kHoldInvalidInput, now_s, state, kNaN);
+  }
+  if (trajectory == nullptr || trajectory->size() == 0) {
+    return hold(FollowStatus::kHoldNoTrajectory, now_s, state, kNaN);
+  }
+  const Trajectory& traj = *trajectory;
+  const bool yaw_ok = traj.yaw.empty() || traj.yaw.size() == static_cast<std::size_t>(traj.size());
+  bool values_ok = std::isfinite(traj.t0) && std::isfinite(traj.dt) && traj.dt > 0 &&
+                   traj.waypoints.allFinite() && (q0_W == nullptr || finite(*q0_W));
+  for (const double y : traj.yaw) values_ok = values_ok && std::isfinite(y);
+  if (!yaw_ok || !values_ok) {
+    return hold(FollowStatus::kHoldInvalidTrajectory, now_s, state, kNaN);
+  }
+  const double age_s = now_s - traj.t0;
+  if (age_s > config_.stale_timeout_s || -age_s > config_.stale_timeout_s) {
+    return hold(FollowStatus::kHoldStale, now_s, state, kNaN);
+  }
+  if (map == nullptr && config_.require_map) {
+    return hold(FollowStatus::kHoldNoMap, now_s, state, kNaN);
+  }
+
+  const TrajectorySample sample = sampleTrajectory(traj, now_s, config_.interpolation, q0_W);
+  double clearance = kNaN;
+  if (map != nullptr) {
+    clearance = map->distance(sample.position_W);
+    if (!std::isfinite(clearance) || clearance < config_.safety_margin_m) {
+      return hold(FollowStatus::kHoldUnsafeSetpoint, now_s, state, clearance);
+    }
+    const FollowStatus path = checkPath(state.position_W, sample.position_W, *map);
+    if (path != FollowStatus::kTracking) {
+      return hold(path, now_s, state, clearance);
+    }
+  }
+
+  holding_ = false;
+  Result r;
+  r.status = sample.past_end ? FollowStatus::kEndOfTrajectory : FollowStatus::kTracking;
+  r.setpoint_clearance_m = clearance;
+  r.setpoint.timestamp = now_s;
+  r.setpoint.hold = false;
+  r.setpoint.position_W = sample.position_W;
+  r.setpoint.velocity_W = sample.velocity_W;
+  const double speed = r.setpoint.velocity_W.norm();
+  if (speed > config_.max_feedforward_speed_mps) {
+    r.setpoint.velocity_W *= config_.max_feedforward_speed_mps / speed;
+  }
+  r.setpoint.yaw_rad = sample.has_yaw ? sample.yaw_rad : wrapAngle(state.yaw_rad);
+  r.setpoint.yaw_rate_radps = sample.has_yaw ? sample.yaw_rate_radps : 0.0;
+  ++stats_.updates;
+  ++stats_.by_status[static_cast<std::size_t>(r.status)];
+  if (std::isfinite(clearance)) {
+    stats_.min_setpoint_clearance_m = std::min(stats_.min_setpoint_clearance_m, clearance);
+  }
+  last_status_ = r.status;
+  return r;
+}
+
+}  // namespace cinepilot::control

@@ -1,0 +1,121 @@
+#include "cinepilot/runtime/app_config.hpp"
+
+#include <fstream>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include <yaml-cpp/yaml.h>
+
+#include "cinepilot/planning/planner_config_yaml.hpp"
+
+namespace cinepilot::runtime {
+namespace {
+
+[[noreturn]] void fail(const std::string& key, const std::string& why) {
+  throw std::invalid_argument(key + ": " + why);
+}
+
+double readDouble(const YAML::Node& node, const std::string& key) {
+  try {
+    return node.as<double>();
+  } catch (const YAML::Exception&) {
+    fail(key, "expected a number");
+  }
+}
+
+void parseRuntime(const YAML::Node& node, RuntimeConfig* rt) {
+  if (!node.IsMap()) fail("runtime", "must be a map");
+  for (const auto& kv : node) {
+    const std::string k = kv.first.as<std::string>();
+    const std::string key = "runtime." + k;
+    if (k == "planner_rate_hz") rt->planner_rate_hz = readDouble(kv.second, key);
+    else if (k == "sim_step_s") rt->sim_step_s = readDouble(kv.second, key);
+    else if (k == "map_publish_period_s") rt->map_publish_period_s = readDouble(kv.second, key);
+    else if (k == "drone_radius_m") rt->drone_radius_m = readDouble(kv.second, key);
+    else if (k == "progress_period_s") rt->progress_period_s = readDouble(kv.second, key);
+    else if (k == "ring_capacity") rt->ring_capacity = static_cast<int>(readDouble(kv.second, key));
+    else fail(key, "unknown key");
+  }
+}
+
+void parseControl(const YAML::Node& node, control::TrajectoryFollower::Config* c) {
+  if (!node.IsMap()) fail("control", "must be a map");
+  for (const auto& kv : node) {
+    const std::string k = kv.first.as<std::string>();
+    const std::string key = "control." + k;
+    if (k == "rate_hz") c->rate_hz = readDouble(kv.second, key);
+    else if (k == "safety_margin_m") c->safety_margin_m = readDouble(kv.second, key);
+    else if (k == "stale_timeout_s") c->stale_timeout_s = readDouble(kv.second, key);
+    else if (k == "max_feedforward_speed_mps") c->max_feedforward_speed_mps = readDouble(kv.second, key);
+    else if (k == "interpolation") {
+      const std::string v = kv.second.as<std::string>();
+      if (v == "linear") c->interpolation = control::Interpolation::kLinear;
+      else if (v == "cubic") c->interpolation = control::Interpolation::kCubic;
+      else fail(key, "must be linear or cubic, got '" + v + "'");
+    } else {
+      fail(key, "unknown key");
+    }
+  }
+}
+
+}  // namespace
+
+std::optional<std::string> RuntimeConfig::validate() const {
+  auto bad = [](const char* k, double v, const char* rule) {
+    return std::optional<std::string>(std::string("runtime.") + k + " = " + std::to_string(v) +
+                                      ": " + rule);
+  };
+  if (!(planner_rate_hz >= 1 && planner_rate_hz <= 100)) return bad("planner_rate_hz", planner_rate_hz, "must be in [1, 100]");
+  if (!(sim_step_s > 0 && sim_step_s <= 0.05)) return bad("sim_step_s", sim_step_s, "must be in (0, 0.05]");
+  if (!(map_publish_period_s > 0)) return bad("map_publish_period_s", map_publish_period_s, "must be > 0");
+  if (!(drone_radius_m >= 0)) return bad("drone_radius_m", drone_radius_m, "must be >= 0");
+  if (!(progress_period_s > 0)) return bad("progress_period_s", progress_period_s, "must be > 0");
+  if (ring_capacity < 2) return bad("ring_capacity", ring_capacity, "must be >= 2");
+  return std::nullopt;
+}
+
+AppConfig parseAppConfig(const std::string& yaml_text) {
+  YAML::Node doc;
+  try {
+    doc = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    throw std::invalid_argument(std::string("malformed YAML: ") + e.what());
+  }
+  AppConfig cfg;
+  if (!doc || doc.IsNull()) return cfg;
+  if (!doc.IsMap()) throw std::invalid_argument("config: the top level must be a map of sections");
+  static const std::set<std::string> kSections{"mapping", "planner", "vision", "control", "runtime"};
+  for (const auto& kv : doc) {
+    const std::string k = kv.first.as<std::string>();
+    if (!kSections.count(k))
+      fail(k, "unknown section (valid: mapping, planner, vision, control, runtime)");
+  }
+  if (doc["mapping"]) cfg.mapping = mapping::mappingConfigFromYaml(doc["mapping"]);
+  if (doc["planner"]) cfg.planner = planning::plannerConfigFromYaml(yaml_text);
+  if (doc["vision"]) cfg.vision = vision::parseVisionConfig(yaml_text);
+  if (doc["control"]) parseControl(doc["control"], &cfg.control);
+  if (doc["runtime"]) parseRuntime(doc["runtime"], &cfg.runtime);
+
+  if (const std::string e = cfg.mapping.validate(); !e.empty()) throw std::invalid_argument("mapping: " + e);
+  if (auto e = cfg.planner.validate()) throw std::invalid_argument("planner: " + *e);
+  if (auto e = cfg.control.validate()) throw std::invalid_argument("control: " + *e);
+  if (auto e = cfg.runtime.validate()) throw std::invalid_argument(*e);
+  return cfg;
+}
+
+AppConfig loadAppConfig(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument(path + ": cannot open config file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  try {
+    AppConfig cfg = parseAppConfig(ss.str());
+    cfg.source = path;
+    return cfg;
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(path + ": " + e.what());
+  }
+}
+
+}  // namespace cinepilot::runtime

@@ -1,0 +1,2 @@
+cinepilot_add_test(control trajectory_follower LIBS cinepilot::control TIMEOUT 60)
+cinepilot_add_test(control dji LIBS cinepilot::control TIMEOUT 60)
