@@ -6,6 +6,8 @@
 
 #include <cstdlib>
 #include <cstring>
+#include <limits>
+#include <optional>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -76,6 +78,49 @@ TEST(SystemdNotify, SendsMessagesToNotifySocket) {
   unsetenv("WATCHDOG_PID");
   close(fd);
   unlink(path.c_str());
+}
+
+TEST(StageHeartbeats, NeverBeatOrOldIsStale) {
+  StageHeartbeats hb({"camera", "planner"});
+  EXPECT_EQ(hb.size(), 2u);
+  EXPECT_EQ(hb.firstStale(0.0, 1.0), std::optional<std::size_t>(0));  // nobody beat yet
+  hb.beat(0, 10.0);
+  EXPECT_EQ(hb.firstStale(10.5, 1.0), std::optional<std::size_t>(1));
+  hb.beat(1, 10.2);
+  EXPECT_FALSE(hb.firstStale(10.9, 1.0).has_value());
+  EXPECT_EQ(hb.firstStale(11.1, 1.0), std::optional<std::size_t>(0));  // camera 1.1 s old
+  hb.beat(7, 11.0);                                                     // ignored
+  hb.beat(0, std::numeric_limits<double>::quiet_NaN());                 // ignored
+  EXPECT_DOUBLE_EQ(*hb.lastBeat(0), 10.0);
+  EXPECT_FALSE(hb.lastBeat(9).has_value());
+  EXPECT_EQ(hb.name(1), "planner");
+  EXPECT_EQ(hb.name(5), "?");
+  StageHeartbeats none({});
+  EXPECT_FALSE(none.firstStale(0.0, 1.0).has_value());
+}
+
+TEST(WatchdogPinger, PingsAtHalfIntervalOnlyWhileAllStagesAlive) {
+  StageHeartbeats hb({"lidar", "control"});
+  int pings = 0;
+  WatchdogPinger pinger(hb, 2.0, 1.0, [&] { ++pings; return true; });
+  ASSERT_TRUE(pinger.period_s().has_value());
+  EXPECT_DOUBLE_EQ(*pinger.period_s(), 1.0);
+  EXPECT_EQ(pinger.poll(0.0), WatchdogPinger::Poll::kWithheld);  // stages never beat
+  EXPECT_EQ(pinger.lastStaleStage(), std::optional<std::size_t>(0));
+  hb.beat(0, 0.1);
+  hb.beat(1, 0.1);
+  EXPECT_EQ(pinger.poll(0.2), WatchdogPinger::Poll::kPinged);
+  EXPECT_EQ(pinger.poll(0.7), WatchdogPinger::Poll::kNotDue);
+  hb.beat(0, 1.1);
+  hb.beat(1, 1.1);
+  EXPECT_EQ(pinger.poll(1.2), WatchdogPinger::Poll::kPinged);
+  hb.beat(0, 2.1);  // control stops beating after 1.1
+  EXPECT_EQ(pinger.poll(2.3), WatchdogPinger::Poll::kWithheld);
+  EXPECT_EQ(pinger.lastStaleStage(), std::optional<std::size_t>(1));
+  EXPECT_EQ(pings, 2);
+  WatchdogPinger disabled(hb, std::nullopt, 1.0, [&] { ++pings; return true; });
+  EXPECT_EQ(disabled.poll(5.0), WatchdogPinger::Poll::kDisabled);
+  EXPECT_EQ(pings, 2);
 }
 
 }  // namespace
