@@ -63,8 +63,8 @@ double yawEnuFromDjiQuaternion(double q0, double q1, double q2, double q3) {
 
 Eigen::Vector3d enuFromGeodetic(double latitude_rad, double longitude_rad, double height_m,
                                 const GeodeticOrigin& origin) {
-  const double east =
-      kEarthRadiusM * wrapAngle(longitude_rad - origin.longitude_rad) * std::cos(origin.latitude_rad);
+  const double east = kEarthRadiusM * wrapAngle(longitude_rad - origin.longitude_rad) *
+                      std::cos(origin.latitude_rad);
   const double north = kEarthRadiusM * (latitude_rad - origin.latitude_rad);
   return {east, north, height_m - origin.height_m};
 }

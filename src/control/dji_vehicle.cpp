@@ -1,7 +1,8 @@
 // DJI Onboard-SDK adapter: FlightInterface over DJI::OSDK::Vehicle (OSDK 3.x API).
 //
 // UNTESTED: compiled only with -DCINEPILOT_WITH_DJI_OSDK=ON when the SDK is found; the SDK is
-// not available where cinepilot is developed, so this file has never been compiled or flown.
+// not available where cinepilot is developed, so this file has never been compiled against
+// the real SDK or flown (only syntax/type-checked against a mock of the declarations it uses).
 // It was written against the OSDK 3.x headers (dji_vehicle.hpp, dji_control.hpp,
 // dji_gimbal.hpp, dji_subscription.hpp, dji_telemetry.hpp). Verify on the bench, props off,
 // before any flight (docs/deploy.md).
@@ -26,7 +27,6 @@
 namespace cinepilot::control {
 namespace {
 
-using DJI::OSDK::ACK::ErrorCode;
 using DJI::OSDK::Control;
 using DJI::OSDK::Gimbal;
 using DJI::OSDK::Vehicle;
@@ -85,7 +85,8 @@ class DjiVehicle final : public FlightInterface {
             static_cast<uint16_t>(config_.telemetry_rate_hz))) {
       return fail("could not create the telemetry package");
     }
-    if (DJI::OSDK::ACK::getError(vehicle_->subscribe->startPackage(kTelemetryPackage, timeoutS()))) {
+    if (DJI::OSDK::ACK::getError(
+            vehicle_->subscribe->startPackage(kTelemetryPackage, timeoutS()))) {
       vehicle_->subscribe->removePackage(kTelemetryPackage, timeoutS());
       return fail("could not start the telemetry package");
     }
@@ -137,8 +138,12 @@ class DjiVehicle final : public FlightInterface {
     const double yaw_deg =
         dji::yawEnuToDjiDeg(setpoint.hold || !std::isfinite(setpoint.yaw_rad) ? now.yaw_rad
                                                                                : setpoint.yaw_rad);
-    const uint8_t flag = Control::HORIZONTAL_VELOCITY | Control::VERTICAL_VELOCITY |
-                         Control::YAW_ANGLE | Control::HORIZONTAL_GROUND | Control::STABLE_ENABLE;
+    // The flag ORs values of five different enums (deprecated between enum types in C++20).
+    const auto bits = [](auto e) { return static_cast<unsigned>(e); };
+    const auto flag = static_cast<uint8_t>(
+        bits(Control::HORIZONTAL_VELOCITY) | bits(Control::VERTICAL_VELOCITY) |
+        bits(Control::YAW_ANGLE) | bits(Control::HORIZONTAL_GROUND) |
+        bits(Control::STABLE_ENABLE));
     Control::CtrlData data(flag, static_cast<float>(v_neu.x()), static_cast<float>(v_neu.y()),
                            static_cast<float>(v_neu.z()), static_cast<float>(yaw_deg));
     vehicle_->control->flightCtrl(data);
@@ -161,7 +166,10 @@ class DjiVehicle final : public FlightInterface {
   std::string name() const override { return "dji"; }
 
  private:
-  int timeoutS() const { return std::max(1, static_cast<int>(std::lround(config_.response_timeout_s))); }
+  // OSDK blocking calls take whole seconds.
+  int timeoutS() const {
+    return std::max(1, static_cast<int>(std::lround(config_.response_timeout_s)));
+  }
 
   DjiConfig config_;
   std::unique_ptr<Vehicle> vehicle_;

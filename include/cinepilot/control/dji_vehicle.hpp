@@ -58,7 +58,9 @@ inline constexpr std::string_view kDjiNotBuiltMessage =
 bool djiSupportCompiled();
 
 /// Creates the DJI adapter (not yet connected: `start()` opens the serial link, activates,
-/// takes control authority and subscribes to telemetry).
+/// takes control authority and subscribes to telemetry). Its `state()` leaves `timestamp` and
+/// `timestamp_sample` at 0 (the SDK's package time is not on cinepilot's clock): stamp the
+/// state with the pipeline clock when you read it. Position is NaN until the first GPS fix.
 /// @param error receives a one-line reason when the result is null (may be null itself).
 /// @return null with `kDjiNotBuiltMessage` when built without the SDK, or with the
 /// validation message when `config` is invalid.

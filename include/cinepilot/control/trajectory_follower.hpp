@@ -140,7 +140,8 @@ class TrajectoryFollower {
   struct Stats {
     std::uint64_t updates = 0;
     std::array<std::uint64_t, kFollowStatusCount> by_status{};  ///< indexed by FollowStatus
-    double min_setpoint_clearance_m = 0;  ///< smallest clearance of a tracked setpoint; +inf if none
+    /// [m] smallest clearance of a tracked setpoint; +inf if none yet.
+    double min_setpoint_clearance_m = 0;
     std::uint64_t count(FollowStatus s) const { return by_status[static_cast<std::size_t>(s)]; }
     std::uint64_t holds() const;
   };

@@ -18,8 +18,8 @@
 /// Implementation and blocking: the current entry is a `std::shared_ptr` guarded by a tiny
 /// spin lock (an acquire/release flag) that is held only to copy the pointer (one atomic
 /// reference-count increment) or to swap it (a pointer exchange). Building, copying or
-/// destroying a `T` never happens under it, so neither a reader nor a writer ever waits for the other's
-/// work; the worst case is a short spin when a load and a store hit the same instant (a thread
+/// destroying a `T` never happens under it, so neither a reader nor a writer ever waits for
+/// the other's work; the worst case is a short spin when a load and a store hit the same instant (a thread
 /// preempted while holding the lock delays the others until it runs again; spinners yield).
 /// Readers therefore cannot block a writer for longer than a reference-count increment.
 ///
