@@ -6,15 +6,27 @@
 # modules they use to CINEPILOT_RUNTIME_DEPS; keep the systemd block below as it is.
 set(CINEPILOT_RUNTIME_SOURCES
   systemd_notify.cpp
+  app_config.cpp
+  pipeline.cpp
+  report.cpp
 )
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json REQUIRED)
 set(CINEPILOT_RUNTIME_DEPS
   cinepilot::core
+  cinepilot::mapping
+  cinepilot::planning
+  cinepilot::vision
+  cinepilot::control
+  cinepilot::sim
   Threads::Threads
 )
 
 cinepilot_add_library(runtime
   SOURCES ${CINEPILOT_RUNTIME_SOURCES}
-  DEPS ${CINEPILOT_RUNTIME_DEPS})
+  DEPS ${CINEPILOT_RUNTIME_DEPS}
+  PRIVATE_DEPS ${OpenCV_LIBS} yaml-cpp nlohmann_json::nlohmann_json)
 
 # libsystemd (sd_notify, sd_watchdog_enabled). Optional: without it the notify calls are
 # no-ops and runtime::systemdSupportCompiled() returns false.

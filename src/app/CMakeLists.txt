@@ -1,0 +1,5 @@
+find_package(CLI11 REQUIRED)
+add_executable(cinepilot main.cpp)
+target_link_libraries(cinepilot PRIVATE cinepilot::runtime CLI11::CLI11)
+cinepilot_target_defaults(cinepilot)
+install(TARGETS cinepilot RUNTIME DESTINATION bin)

@@ -1,0 +1,306 @@
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "cinepilot/runtime/pipeline.hpp"
+#include "cinepilot/sim/world.hpp"
+
+namespace cinepilot::runtime {
+namespace {
+
+using nlohmann::json;
+
+json stats(const std::vector<double>& v) {
+  const TimingStats s = TimingStats::of(v);
+  return json{{"mean", s.mean}, {"median", s.median}, {"p95", s.p95}, {"max", s.max},
+              {"count", s.count}};
+}
+
+// World <-> picture mapping for the top-down view.
+struct TopDown {
+  double x0, y0, scale;
+  int width, height;
+  cv::Point px(double x, double y) const {
+    return {static_cast<int>(std::lround((x - x0) * scale)),
+            static_cast<int>(std::lround(height - (y - y0) * scale))};
+  }
+};
+
+void drawTopDown(const RunResult& r, const sim::World& world, const std::string& path) {
+  // Frame the actor and drone paths with a margin.
+  double xmin = 1e9, xmax = -1e9, ymin = 1e9, ymax = -1e9;
+  for (const auto& s : r.truth) {
+    for (const Eigen::Vector3d& p : {s.drone_W, s.actor_W}) {
+      xmin = std::min(xmin, p.x());
+      xmax = std::max(xmax, p.x());
+      ymin = std::min(ymin, p.y());
+      ymax = std::max(ymax, p.y());
+    }
+  }
+  if (r.truth.empty()) xmin = ymin = -10, xmax = ymax = 10;
+  const double margin = 15;
+  xmin -= margin, ymin -= margin, xmax += margin, ymax += margin;
+  const int W = 1200;
+  const double scale = W / (xmax - xmin);
+  const int H = std::clamp(static_cast<int>((ymax - ymin) * scale), 300, 2400);
+  TopDown td{xmin, ymin, scale, W, H};
+  cv::Mat img(H + 60, W, CV_8UC3, cv::Scalar(245, 245, 240));
+  cv::Mat canvas = img(cv::Rect(0, 0, W, H));
+
+  // Obstacles (truth), tallest last.
+  for (const auto& obj : world.objects()) {
+    std::visit(
+        [&](const auto& s) {
+          using S = std::decay_t<decltype(s)>;
+          if constexpr (std::is_same_v<S, Sphere>) {
+            cv::circle(canvas, td.px(s.center.x(), s.center.y()),
+                       std::max(1, static_cast<int>(s.radius_m * scale)), cv::Scalar(170, 215, 170),
+                       cv::FILLED, cv::LINE_AA);
+          } else if constexpr (std::is_same_v<S, Cylinder>) {
+            cv::circle(canvas, td.px(s.center.x(), s.center.y()),
+                       std::max(2, static_cast<int>(s.radius_m * scale)), cv::Scalar(40, 70, 110),
+                       cv::FILLED, cv::LINE_AA);
+          } else if constexpr (std::is_same_v<S, Box>) {
+            cv::rectangle(canvas, td.px(s.min.x(), s.min.y()), td.px(s.max.x(), s.max.y()),
+                          cv::Scalar(150, 150, 150), cv::FILLED);
+          } else if constexpr (std::is_same_v<S, Capsule>) {
+            cv::line(canvas, td.px(s.from.x(), s.from.y()), td.px(s.to.x(), s.to.y()),
+                     cv::Scalar(60, 60, 60), 2, cv::LINE_AA);
+          }
+        },
+        obj.shape);
+  }
+  // Online map: occupied cells seen by the LiDAR.
+  for (const auto& c : r.border_cells_W) {
+    const cv::Point p = td.px(c.x(), c.y());
+    if (p.x >= 0 && p.y >= 0 && p.x < W && p.y < H)
+      canvas.at<cv::Vec3b>(p) = cv::Vec3b(30, 30, 200);
+  }
+  auto polyline = [&](const std::vector<cv::Point>& pts, const cv::Scalar& colour, int thick) {
+    if (pts.size() >= 2) cv::polylines(canvas, pts, false, colour, thick, cv::LINE_AA);
+  };
+  std::vector<cv::Point> actor, drone, ideal;
+  for (const auto& s : r.truth) {
+    actor.push_back(td.px(s.actor_W.x(), s.actor_W.y()));
+    drone.push_back(td.px(s.drone_W.x(), s.drone_W.y()));
+    ideal.push_back(td.px(s.ideal_W.x(), s.ideal_W.y()));
+  }
+  polyline(ideal, cv::Scalar(200, 120, 230), 1);
+  polyline(actor, cv::Scalar(0, 150, 0), 2);
+  for (const auto& f : r.frames) {
+    if (f.estimate_valid)
+      cv::circle(canvas, td.px(f.estimate_W.x(), f.estimate_W.y()), 1, cv::Scalar(200, 80, 0),
+                 cv::FILLED);
+  }
+  std::vector<cv::Point> fc;
+  for (const auto& p : r.last_forecast.poses) fc.push_back(td.px(p.x(), p.y()));
+  polyline(fc, cv::Scalar(230, 200, 0), 3);
+  for (const auto& tr : r.trajectories) {
+    std::vector<cv::Point> pts;
+    for (int i = 0; i < tr.size(); ++i) pts.push_back(td.px(tr.waypoints(i, 0), tr.waypoints(i, 1)));
+    polyline(pts, cv::Scalar(120, 120, 255), 1);
+  }
+  polyline(drone, cv::Scalar(0, 0, 220), 2);
+  if (!r.truth.empty()) {
+    cv::circle(canvas, drone.front(), 5, cv::Scalar(0, 0, 220), 2);
+    cv::circle(canvas, actor.front(), 5, cv::Scalar(0, 150, 0), 2);
+  }
+  // Scale bar and legend.
+  const int bar = static_cast<int>(10 * scale);
+  cv::line(img, {20, H + 15}, {20 + bar, H + 15}, cv::Scalar(0, 0, 0), 2);
+  cv::putText(img, "10 m", {25 + bar, H + 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
+  int x = 120;
+  auto legend = [&](const char* text, const cv::Scalar& c) {
+    cv::rectangle(img, {x, H + 8}, {x + 14, H + 22}, c, cv::FILLED);
+    cv::putText(img, text, {x + 18, H + 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
+    x += 18 + 9 * static_cast<int>(std::string(text).size()) + 14;
+  };
+  legend("actor truth", cv::Scalar(0, 150, 0));
+  legend("actor estimate", cv::Scalar(200, 80, 0));
+  legend("last forecast", cv::Scalar(230, 200, 0));
+  legend("drone", cv::Scalar(0, 0, 220));
+  legend("plans", cv::Scalar(120, 120, 255));
+  legend("ideal shot", cv::Scalar(200, 120, 230));
+  legend("map occupied", cv::Scalar(30, 30, 200));
+  legend("trunk/canopy/box", cv::Scalar(40, 70, 110));
+  cv::putText(img, "cinepilot top-down view (x right, y up)", {20, H + 48},
+              cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1);
+  if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write " + path);
+}
+
+// A small line-chart panel.
+void drawPanel(cv::Mat& img, const cv::Rect& area, const std::string& title,
+               const std::vector<std::pair<std::string, std::vector<cv::Point2d>>>& series,
+               const std::vector<cv::Scalar>& colours, bool log_y) {
+  cv::rectangle(img, area, cv::Scalar(255, 255, 255), cv::FILLED);
+  cv::rectangle(img, area, cv::Scalar(180, 180, 180), 1);
+  double xmax = 1e-9, ymin = 1e300, ymax = -1e300;
+  auto tf = [&](double y) { return log_y ? std::log10(std::max(y, 1e-6)) : y; };
+  for (const auto& [name, pts] : series)
+    for (const auto& p : pts) {
+      xmax = std::max(xmax, p.x);
+      ymin = std::min(ymin, tf(p.y));
+      ymax = std::max(ymax, tf(p.y));
+    }
+  if (ymin > ymax) ymin = 0, ymax = 1;
+  if (ymax - ymin < 1e-9) ymax = ymin + 1;
+  const int l = area.x + 60, r = area.x + area.width - 10, t = area.y + 25, b = area.y + area.height - 25;
+  auto map = [&](const cv::Point2d& p) {
+    return cv::Point(static_cast<int>(l + (r - l) * p.x / xmax),
+                     static_cast<int>(b - (b - t) * (tf(p.y) - ymin) / (ymax - ymin)));
+  };
+  for (std::size_t s = 0; s < series.size(); ++s) {
+    std::vector<cv::Point> pts;
+    for (const auto& p : series[s].second) pts.push_back(map(p));
+    if (pts.size() >= 2) cv::polylines(img, pts, false, colours[s % colours.size()], 1, cv::LINE_AA);
+  }
+  cv::putText(img, title, {area.x + 8, area.y + 17}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0), 1);
+  char buf[64];
+  std::snprintf(buf, sizeof buf, log_y ? "1e%.1f" : "%.3g", ymax);
+  cv::putText(img, buf, {area.x + 4, t + 5}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1);
+  std::snprintf(buf, sizeof buf, log_y ? "1e%.1f" : "%.3g", ymin);
+  cv::putText(img, buf, {area.x + 4, b}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1);
+  std::snprintf(buf, sizeof buf, "t = %.0f s", xmax);
+  cv::putText(img, buf, {r - 70, b + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1);
+  int x = l + 150;
+  for (std::size_t s = 0; s < series.size(); ++s) {
+    cv::line(img, {x, area.y + 12}, {x + 20, area.y + 12}, colours[s % colours.size()], 2);
+    cv::putText(img, series[s].first, {x + 24, area.y + 17}, cv::FONT_HERSHEY_SIMPLEX, 0.42,
+                cv::Scalar(0, 0, 0), 1);
+    x += 34 + 9 * static_cast<int>(series[s].first.size());
+  }
+}
+
+void drawTimeline(const RunResult& r, const std::string& path) {
+  cv::Mat img(900, 1200, CV_8UC3, cv::Scalar(240, 240, 240));
+  std::vector<cv::Point2d> smooth, shot, obs, occ, total, plan_ms, grid_ms, dist_ms, det_ms, trk_ms, clr;
+  for (const auto& p : r.plans) {
+    smooth.emplace_back(p.t_s, p.smooth);
+    shot.emplace_back(p.t_s, p.shot);
+    obs.emplace_back(p.t_s, p.obstacle);
+    occ.emplace_back(p.t_s, p.occlusion);
+    total.emplace_back(p.t_s, p.total);
+    plan_ms.emplace_back(p.t_s, p.solve_ms);
+  }
+  for (const auto& s : r.scans) {
+    grid_ms.emplace_back(s.t_s, s.grid_ms);
+    dist_ms.emplace_back(s.t_s, s.distance_ms);
+  }
+  for (const auto& f : r.frames) {
+    if (f.detector_ran) det_ms.emplace_back(f.t_s, f.detection_ms);
+    trk_ms.emplace_back(f.t_s, f.tracking_ms);
+  }
+  for (const auto& s : r.truth) clr.emplace_back(s.t_s, s.clearance_m);
+  const std::vector<cv::Scalar> colours{{200, 80, 0}, {0, 150, 0}, {0, 0, 220}, {200, 0, 200}, {0, 0, 0}};
+  drawPanel(img, {10, 10, 1180, 280}, "cost terms per plan (log)",
+            {{"smooth", smooth}, {"shot", shot}, {"obstacle", obs}, {"occlusion", occ}, {"total", total}},
+            colours, true);
+  drawPanel(img, {10, 300, 1180, 280}, "module time [ms] (log)",
+            {{"planner", plan_ms}, {"grid", grid_ms}, {"distance map", dist_ms}, {"detection", det_ms},
+             {"tracking", trk_ms}},
+            colours, true);
+  drawPanel(img, {10, 590, 1180, 300}, "true clearance of the drone [m]", {{"clearance", clr}},
+            colours, false);
+  if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write " + path);
+}
+
+}  // namespace
+
+std::string writeReport(const RunResult& r, const sim::Scenario& scenario, const AppConfig& config,
+                        const RunOptions& options) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(options.out_dir, ec);
+  if (ec) throw std::runtime_error("cannot create output directory '" + options.out_dir + "': " + ec.message());
+
+  std::vector<double> plan_ms, det, trk, head, kf, grid, dist, cost;
+  double smooth = 0, shot = 0, obs = 0, occ = 0;
+  for (const auto& p : r.plans) {
+    plan_ms.push_back(p.solve_ms);
+    if (p.status != 2) {  // not InvalidInput
+      cost.push_back(p.total);
+      smooth += p.smooth;
+      shot += p.shot;
+      obs += p.obstacle;
+      occ += p.occlusion;
+    }
+  }
+  const double nplans = std::max<std::size_t>(cost.size(), 1);
+  std::size_t occluded = 0, est_n = 0, tracked = 0;
+  double se = 0;
+  for (const auto& f : r.frames) {
+    if (f.detector_ran) det.push_back(f.detection_ms);
+    trk.push_back(f.tracking_ms);
+    head.push_back(f.heading_ms);
+    kf.push_back(f.kf_ms);
+    if (!f.line_of_sight_clear) ++occluded;
+    if (f.tracked) ++tracked;
+    if (f.estimate_valid) {
+      se += (f.estimate_W - f.truth_W).squaredNorm();
+      ++est_n;
+    }
+  }
+  for (const auto& s : r.scans) {
+    grid.push_back(s.grid_ms);
+    dist.push_back(s.distance_ms);
+  }
+  double shot_err = 0;
+  for (const auto& s : r.truth) shot_err += (s.drone_W - s.ideal_W).norm();
+
+  json j;
+  j["scenario"] = scenario.source;
+  j["duration_s"] = r.duration_s;
+  j["shot"] = {{"type", scenario.shot.type}, {"rho_m", scenario.shot.spec.rho},
+               {"phi_rad", scenario.shot.spec.phi}, {"theta_rad", scenario.shot.spec.theta}};
+  if (options.shot_type) j["shot"]["type"] = *options.shot_type;
+  j["mode"] = {{"clock", options.realtime ? "realtime" : "lock-step"},
+               {"map", r.map_mode},
+               {"actor", r.actor_mode},
+               {"detector", r.detector_name},
+               {"actor_noise_m", options.actor_noise_m}};
+  j["plans"] = r.plans.size();
+  j["plan_time_ms"] = stats(plan_ms);
+  j["modules"] = {{"detection", stats(det)}, {"tracking", stats(trk)}, {"heading", stats(head)},
+                  {"kf", stats(kf)},         {"grid", stats(grid)},    {"distance_map", stats(dist)},
+                  {"planner", stats(plan_ms)}};
+  const TimingStats cs = TimingStats::of(cost);
+  j["cost"] = {{"mean", cs.mean}, {"median", cs.median}};
+  j["cost_terms"] = {{"smooth", smooth / nplans}, {"shot", shot / nplans},
+                     {"obstacle", obs / nplans}, {"occlusion", occ / nplans}};
+  j["min_clearance_m"] = r.min_clearance_m;
+  j["collisions"] = r.collisions;
+  j["occluded_fraction"] = r.frames.empty() ? 0.0 : static_cast<double>(occluded) / r.frames.size();
+  j["tracked_fraction"] = r.frames.empty() ? 0.0 : static_cast<double>(tracked) / r.frames.size();
+  j["actor_position_rmse_m"] = est_n ? std::sqrt(se / est_n) : -1.0;
+  j["mean_distance_to_ideal_viewpoint_m"] = r.truth.empty() ? 0.0 : shot_err / r.truth.size();
+  j["camera_frames"] = r.frames.size();
+  j["lidar_scans"] = r.scans.size();
+  json follower;
+  for (const auto& [name, count] : r.follower_status_counts) follower[name] = count;
+  j["flight_control"] = {{"updates", r.follower_updates}, {"holds", r.follower_holds},
+                         {"by_status", follower}};
+  j["dropped"] = {{"frames", r.dropped_frames}, {"scans", r.dropped_scans}, {"ticks", r.skipped_ticks}};
+  j["wall_time_s"] = r.wall_s;
+  j["realtime_factor"] = r.wall_s > 0 ? r.duration_s / r.wall_s : 0.0;
+  j["peak_rss_mb"] = r.peak_rss_mb;
+  j["config"] = {{"planner", config.planner.toString()}, {"source", config.source}};
+
+  const std::string text = j.dump(2);
+  const std::string report_path = (fs::path(options.out_dir) / "report.json").string();
+  std::ofstream out(report_path);
+  if (!out) throw std::runtime_error("cannot write " + report_path);
+  out << text << "\n";
+  if (options.write_pictures) {
+    const sim::World world(scenario);
+    drawTopDown(r, world, (fs::path(options.out_dir) / "topdown.png").string());
+    drawTimeline(r, (fs::path(options.out_dir) / "timeline.png").string());
+  }
+  return text;
+}
+
+}  // namespace cinepilot::runtime
