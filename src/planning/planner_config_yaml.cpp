@@ -90,6 +90,18 @@ PlannerConfig plannerConfigFromYaml(const std::string& yaml_text, const PlannerC
        [&](const YAML::Node& v, const std::string& k) {
          config.max_warm_start_age_s = as<double>(v, k);
        }},
+      {"restart_probe_iterations",
+       [&](const YAML::Node& v, const std::string& k) {
+         config.restart_probe_iterations = as<int>(v, k);
+       }},
+      {"restart_from_quadratic_optimum",
+       [&](const YAML::Node& v, const std::string& k) {
+         try {
+           config.restart_from_quadratic_optimum = v.as<bool>();
+         } catch (const YAML::Exception&) {
+           throw std::invalid_argument("planner." + k + ": expected true or false");
+         }
+       }},
   };
   for (const auto& entry : planner) {
     const std::string key = entry.first.as<std::string>();

@@ -95,6 +95,9 @@ std::optional<std::string> PlannerConfig::validate() const {
            num(relative_tolerance);
   if (max_backtracks < 0)
     return "PlannerConfig.max_backtracks must be >= 0, got " + std::to_string(max_backtracks);
+  if (restart_probe_iterations < 0)
+    return "PlannerConfig.restart_probe_iterations must be >= 0, got " +
+           std::to_string(restart_probe_iterations);
   if (!finitePositive(max_warm_start_age_s))
     return "PlannerConfig.max_warm_start_age_s must be finite and > 0, got " +
            num(max_warm_start_age_s);
@@ -111,7 +114,9 @@ std::string PlannerConfig::toString() const {
      << " occlusion_samples=" << occlusion_samples << " actor_clearance_m=" << actor_clearance_m
      << " actor_height_offset_m=" << actor_height_offset_m << " eta=" << eta
      << " max_iterations=" << max_iterations << " relative_tolerance=" << relative_tolerance
-     << " max_backtracks=" << max_backtracks << " max_warm_start_age_s=" << max_warm_start_age_s;
+     << " max_backtracks=" << max_backtracks << " max_warm_start_age_s=" << max_warm_start_age_s
+     << " restart_from_quadratic_optimum=" << restart_from_quadratic_optimum
+     << " restart_probe_iterations=" << restart_probe_iterations;
   return os.str();
 }
 
@@ -142,6 +147,8 @@ struct TrajectoryPlanner::Impl {
     grad.resize(n, 3);
     grad_trial.resize(n, 3);
     step_dir.resize(n, 3);
+    q_best.resize(n, 3);
+    rhs.resize(n, 3);
   }
 
   PlannerConfig config;
@@ -149,7 +156,7 @@ struct TrajectoryPlanner::Impl {
   FactorKey key;
   std::unique_ptr<detail::CholmodSolver> solver;
   PlanInputs inputs;
-  Eigen::MatrixX3d q, q_trial, grad, grad_trial, step_dir;
+  Eigen::MatrixX3d q, q_trial, grad, grad_trial, step_dir, q_best, rhs;
 };
 
 TrajectoryPlanner::TrajectoryPlanner(const PlannerConfig& config) {
@@ -281,9 +288,60 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
   result.start_in_collision = in.start_in_collision;
   s.problem.setData(in.start, in.actor, in.viewpoints, map);
 
-  s.q = in.initial_guess;
+  auto elapsed_ms = [&] {
+    return std::chrono::duration<double, std::milli>(Clock::now() - t_begin).count();
+  };
+  result.cost_trace.reserve(2 * static_cast<size_t>(c.max_iterations) + 2);
+
+  // Covariant descent from s.q (its cost, terms and gradient already in the arguments).
+  // Returns the number of accepted steps; sets `converged`.
   CostTerms terms, trial_terms;
   double clearance = 0, trial_clearance = 0;
+  auto descend = [&](double* cost, bool* converged, int max_iterations) {
+    const double max_step = 1.0 / c.eta;
+    double step = max_step;
+    int iterations = 0;
+    *converged = false;
+    while (iterations < max_iterations) {
+      if (!s.solver->solve(s.grad, &s.step_dir)) {
+        *converged = true;
+        result.message = "linear solve failed; returning the last accepted iterate";
+        break;
+      }
+      bool accepted = false;
+      double trial_cost = *cost;
+      for (int b = 0; b <= c.max_backtracks; ++b) {
+        s.q_trial = s.q - step * s.step_dir;
+        trial_cost = s.problem.evaluate(s.q_trial, &trial_terms, &s.grad_trial, &trial_clearance);
+        ++result.cost_evaluations;
+        if (std::isfinite(trial_cost) && trial_cost < *cost && s.grad_trial.allFinite()) {
+          accepted = true;
+          break;
+        }
+        step *= 0.5;
+      }
+      if (!accepted) {
+        *converged = true;  // no descent along the covariant direction
+        break;
+      }
+      ++iterations;
+      const double decrease = (*cost - trial_cost) / std::max(std::abs(*cost), 1e-12);
+      s.q.swap(s.q_trial);
+      s.grad.swap(s.grad_trial);
+      *cost = trial_cost;
+      terms = trial_terms;
+      clearance = trial_clearance;
+      result.cost_trace.emplace_back(elapsed_ms(), *cost);
+      step = std::min(max_step, 2.0 * step);
+      if (decrease < c.relative_tolerance) {
+        *converged = true;
+        break;
+      }
+    }
+    return iterations;
+  };
+
+  s.q = in.initial_guess;
   double cost = s.problem.evaluate(s.q, &terms, &s.grad, &clearance);
   result.cost_evaluations = 1;
   if (!std::isfinite(cost) || !s.grad.allFinite()) {
@@ -292,47 +350,44 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     return finish(result);
   }
   result.initial_cost = terms;
+  result.cost_trace.emplace_back(elapsed_ms(), cost);
+  bool converged = false;
+  int iterations = descend(&cost, &converged, c.max_iterations);
 
-  const double max_step = 1.0 / c.eta;
-  double step = max_step;
-  result.status = PlanStatus::IterationLimit;
-  int iterations = 0;
-  while (iterations < c.max_iterations) {
-    if (!s.solver->solve(s.grad, &s.step_dir)) {
-      result.status = PlanStatus::Converged;
-      result.message = "linear solve failed; returning the last accepted iterate";
-      break;
-    }
-    bool accepted = false;
-    double trial_cost = cost;
-    for (int b = 0; b <= c.max_backtracks; ++b) {
-      s.q_trial = s.q - step * s.step_dir;
-      trial_cost = s.problem.evaluate(s.q_trial, &trial_terms, &s.grad_trial, &trial_clearance);
+  // A warm start can stay in the basin of the previous plan (e.g. on the wrong side of a
+  // tree). Probe the obstacle-free optimum Q* = -M^-1 b with a few descent steps; if that
+  // already beats the warm result, finish that descent and return it instead.
+  if (in.warm_started && c.restart_from_quadratic_optimum) {
+    s.q_best = s.q;
+    const CostTerms best_terms = terms;
+    const double best_clearance = clearance, best_cost = cost;
+    const bool best_converged = converged;
+    s.rhs = -s.problem.quadraticLinearTerm();
+    bool restart = false;
+    if (s.solver->solve(s.rhs, &s.q)) {
+      double q_star_cost = s.problem.evaluate(s.q, &terms, &s.grad, &clearance);
       ++result.cost_evaluations;
-      if (std::isfinite(trial_cost) && trial_cost < cost && s.grad_trial.allFinite()) {
-        accepted = true;
-        break;
+      if (std::isfinite(q_star_cost) && s.grad.allFinite()) {
+        const int probe = descend(&q_star_cost, &converged, c.restart_probe_iterations);
+        iterations += probe;
+        if (q_star_cost < best_cost) {
+          restart = true;
+          result.restarted = true;
+          if (!converged) iterations += descend(&q_star_cost, &converged, c.max_iterations - probe);
+          cost = q_star_cost;
+        }
       }
-      step *= 0.5;
     }
-    if (!accepted) {
-      result.status = PlanStatus::Converged;  // no descent along the covariant direction
-      break;
-    }
-    ++iterations;
-    const double decrease = (cost - trial_cost) / std::max(std::abs(cost), 1e-12);
-    s.q.swap(s.q_trial);
-    s.grad.swap(s.grad_trial);
-    cost = trial_cost;
-    terms = trial_terms;
-    clearance = trial_clearance;
-    step = std::min(max_step, 2.0 * step);
-    if (decrease < c.relative_tolerance) {
-      result.status = PlanStatus::Converged;
-      break;
+    if (!restart) {
+      s.q.swap(s.q_best);
+      terms = best_terms;
+      clearance = best_clearance;
+      cost = best_cost;
+      converged = best_converged;
     }
   }
   result.iterations = iterations;
+  result.status = converged ? PlanStatus::Converged : PlanStatus::IterationLimit;
 
   result.cost = terms;
   result.min_clearance_m = clearance;

@@ -18,6 +18,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -71,6 +72,13 @@ struct PlannerConfig {
   /// [s] a warm start whose t0 is older than this (relative to the forecast's t0) is ignored
   /// and the planner cold-starts. > 0.
   double max_warm_start_age_s = 2.0;
+  /// After a warm-started descent, also probe the obstacle-free optimum Q* = -M^-1 b with
+  /// `restart_probe_iterations` descent steps; if the probe already costs less than the warm
+  /// result (the warm start was stuck in a worse basin, e.g. on the wrong side of a tree),
+  /// finish that descent and return it. Costs one solve plus the probe per warm plan.
+  bool restart_from_quadratic_optimum = true;
+  /// Descent steps of the restart probe (0 = compare Q* itself). >= 0.
+  int restart_probe_iterations = 3;
 
   /// Empty when every field is valid, else a message naming the first bad field, its value
   /// and the rule.
@@ -103,11 +111,17 @@ struct PlanResult {
   /// escape the optimiser found; check `min_clearance_m` before flying it.
   bool start_in_collision = false;
   bool warm_started = false;                ///< the warm start was used
+  /// The warm result was replaced by a descent from the obstacle-free optimum
+  /// (PlannerConfig::restart_from_quadratic_optimum); `iterations` counts both descents.
+  bool restarted = false;
   CostTerms initial_cost;                   ///< at the initial guess
   /// [m] smallest signed distance over the obstacle samples of the result (waypoints and
   /// segment samples), as read from the map.
   double min_clearance_m = 0;
   int cost_evaluations = 0;                 ///< trial evaluations (accepted + rejected)
+  /// (elapsed [ms] since plan() began, total cost) at the initial guess and after every
+  /// accepted step: the convergence history, for benchmarks.
+  std::vector<std::pair<double, double>> cost_trace;
 };
 
 /// The optimised inputs of one plan, exactly as `plan()` uses them (exposed for benchmarks
@@ -133,7 +147,12 @@ struct PlanInputs {
 /// `Q <- Q - step * M^-1 grad J` with `step` starting at min(1/eta, 2 * last accepted step)
 /// and halved until J decreases (at most max_backtracks times) -> stop on relative decrease
 /// < relative_tolerance (Converged), no descent found (Converged) or max_iterations
-/// (IterationLimit). J never rises between accepted iterates.
+/// (IterationLimit). J never rises between accepted iterates. With a warm start, optionally
+/// a second descent from the obstacle-free optimum (see restart_from_quadratic_optimum).
+///
+/// Cost: one bulk map query of n * (obstacle_samples_per_segment + occlusion_samples)
+/// points per evaluation (1800 for the defaults), one CHOLMOD solve (3 columns) per
+/// iteration; no heap allocation inside the iteration loop.
 class TrajectoryPlanner {
  public:
   /// @throws std::invalid_argument with `config.validate()`'s message if the config is bad.
