@@ -21,16 +21,20 @@ DistanceMap::DistanceMap(const GridSpec& spec, double truncation)
   nx_ = static_cast<std::size_t>(spec.size.x());
   ny_ = static_cast<std::size_t>(spec.size.y());
   nz_ = static_cast<std::size_t>(spec.size.z());
-  const std::size_t n = spec.numVoxels();
-  nearest_.assign(n, kNone);
-  sq_.assign(n, kInfSq);
-  flags_.assign(n, 0);
+  const std::size_t bx = (nx_ + 7) / 8, by = (ny_ + 7) / 8, bz = (nz_ + 7) / 8;
+  x_off_.resize(nx_);
+  y_off_.resize(ny_);
+  z_off_.resize(nz_);
+  for (std::size_t i = 0; i < nx_; ++i) x_off_[i] = std::uint32_t((i >> 3) * 512 + (i & 7));
+  for (std::size_t j = 0; j < ny_; ++j) y_off_[j] = std::uint32_t((j >> 3) * 512 * bx + ((j & 7) << 3));
+  for (std::size_t k = 0; k < nz_; ++k) z_off_[k] = std::uint32_t((k >> 3) * 512 * bx * by + ((k & 7) << 6));
+  cells_.assign(512 * bx * by * bz, Cell{});
   buckets_.resize(max_sq_ + 1);
 }
 
 std::size_t DistanceMap::memoryBytes() const {
-  std::size_t bytes = nearest_.capacity() * sizeof(std::uint32_t) +
-                      sq_.capacity() * sizeof(std::uint16_t) + flags_.capacity();
+  std::size_t bytes = cells_.capacity() * sizeof(Cell) +
+                      (raise_stack_.capacity() + cleared_.capacity()) * sizeof(std::uint32_t);
   for (const auto& b : buckets_) bytes += b.capacity() * sizeof(std::uint32_t);
   return bytes;
 }
@@ -42,31 +46,31 @@ void DistanceMap::checkSpec(const OccupancyGrid& grid) const {
   }
 }
 
-double DistanceMap::unsignedDistanceAt(std::size_t index) const {
-  const std::uint16_t s = sq_[index];
+double DistanceMap::unsignedDistanceAt(std::size_t cell) const {
+  const std::uint16_t s = cells_[cell].sq;
   if (s == kInfSq) return truncation_m_;
   return std::min(truncation_m_, std::sqrt(double(s)) * spec_.resolution);
 }
 
-double DistanceMap::signedDistanceAt(std::size_t index) const {
-  const double u = unsignedDistanceAt(index);
-  return (flags_[index] & kFree) ? u : -u;
+double DistanceMap::signedDistanceAt(std::size_t cell) const {
+  const double u = unsignedDistanceAt(cell);
+  return (cells_[cell].flags & kFree) ? u : -u;
 }
 
 double DistanceMap::distance(const Eigen::Vector3i& voxel) const {
   if (!spec_.contains(voxel)) return -truncation_m_;
-  return signedDistanceAt(spec_.indexUnchecked(voxel));
+  return signedDistanceAt(cellIndex(voxel));
 }
 
 std::optional<Eigen::Vector3i> DistanceMap::nearestBorder(const Eigen::Vector3i& voxel) const {
   if (!spec_.contains(voxel)) return std::nullopt;
-  const std::uint32_t p = nearest_[spec_.indexUnchecked(voxel)];
+  const std::uint32_t p = cells_[cellIndex(voxel)].nearest;
   if (p == kNone) return std::nullopt;
   return Eigen::Vector3i(int(p & 0x7FFu), int((p >> 11) & 0x7FFu), int(p >> 22));
 }
 
 bool DistanceMap::isBorder(const Eigen::Vector3i& voxel) const {
-  return spec_.contains(voxel) && (flags_[spec_.indexUnchecked(voxel)] & kBorder);
+  return spec_.contains(voxel) && (cells_[cellIndex(voxel)].flags & kBorder);
 }
 
 double DistanceMap::interpolate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
@@ -79,7 +83,9 @@ double DistanceMap::interpolate(const Eigen::Vector3d& p, Eigen::Vector3d* gradi
   double c[2][2][2];
   for (int dz = 0; dz < 2; ++dz)
     for (int dy = 0; dy < 2; ++dy)
-      for (int dx = 0; dx < 2; ++dx) c[dx][dy][dz] = distance(Eigen::Vector3i(base + Eigen::Vector3i(dx, dy, dz)));
+      for (int dx = 0; dx < 2; ++dx) {
+        c[dx][dy][dz] = distance(Eigen::Vector3i(base + Eigen::Vector3i(dx, dy, dz)));
+      }
   const double fx = f.x(), fy = f.y(), fz = f.z();
   // Interpolate along x, then y, then z.
   const double c00 = c[0][0][0] * (1 - fx) + c[1][0][0] * fx;
@@ -90,12 +96,12 @@ double DistanceMap::interpolate(const Eigen::Vector3d& p, Eigen::Vector3d* gradi
   const double c1 = c01 * (1 - fy) + c11 * fy;
   const double value = c0 * (1 - fz) + c1 * fz;
   if (gradient != nullptr) {
-    const double dz = c1 - c0;
-    const double dy = (c10 - c00) * (1 - fz) + (c11 - c01) * fz;
+    const double gz = c1 - c0;
+    const double gy = (c10 - c00) * (1 - fz) + (c11 - c01) * fz;
     const double ex00 = c[1][0][0] - c[0][0][0], ex10 = c[1][1][0] - c[0][1][0];
     const double ex01 = c[1][0][1] - c[0][0][1], ex11 = c[1][1][1] - c[0][1][1];
-    const double dx = ((ex00 * (1 - fy) + ex10 * fy) * (1 - fz) + (ex01 * (1 - fy) + ex11 * fy) * fz);
-    *gradient = Eigen::Vector3d(dx, dy, dz) / spec_.resolution;
+    const double gx = (ex00 * (1 - fy) + ex10 * fy) * (1 - fz) + (ex01 * (1 - fy) + ex11 * fy) * fz;
+    *gradient = Eigen::Vector3d(gx, gy, gz) / spec_.resolution;
   }
   return value;
 }
@@ -113,97 +119,133 @@ void DistanceMap::push(std::uint32_t packed, std::uint32_t key) {
 void DistanceMap::recheck(const OccupancyGrid& grid, const Eigen::Vector3i& voxel) {
   if (!spec_.contains(voxel)) return;
   const std::size_t index = spec_.indexUnchecked(voxel);
-  std::uint8_t& fl = flags_[index];
+  Cell& cell = cells_[cellIndex(voxel)];
   const bool free = grid.isFreeAtIndex(index);
-  if (free != bool(fl & kFree)) {
-    fl ^= kFree;
+  if (free != bool(cell.flags & kFree)) {
+    cell.flags ^= kFree;
     ++stats_.sign_changes;
   }
   const bool border = !free && grid.isBorderAtIndex(index);
-  if (border == bool(fl & kBorder)) return;
+  if (border == bool(cell.flags & kBorder)) return;
   const std::uint32_t packed = pack(voxel.x(), voxel.y(), voxel.z());
   if (border) {
-    fl = static_cast<std::uint8_t>((fl | kBorder) & ~kRaise);
-    nearest_[index] = packed;
-    sq_[index] = 0;
+    cell.flags = static_cast<std::uint8_t>((cell.flags | kBorder | kQueued) & ~kRaise);
+    cell.nearest = packed;
+    cell.sq = 0;
+    push(packed, 0);
     ++stats_.borders_added;
   } else {
-    fl = static_cast<std::uint8_t>((fl & ~kBorder) | kRaise);
-    nearest_[index] = kNone;
-    sq_[index] = kInfSq;
+    // Clear it; runRaise() clears every cell that pointed at it.
+    cell.flags = static_cast<std::uint8_t>((cell.flags & ~(kBorder | kQueued)) | kRaise);
+    cell.nearest = kNone;
+    cell.sq = kInfSq;
+    raise_stack_.push_back(packed);
+    cleared_.push_back(packed);
     ++stats_.borders_removed;
   }
-  push(packed, 0);
 }
 
 namespace {
-// 26-neighbourhood offsets.
-struct Offsets {
-  int d[26][3];
-  Offsets() {
-    int n = 0;
-    for (int z = -1; z <= 1; ++z)
-      for (int y = -1; y <= 1; ++y)
-        for (int x = -1; x <= 1; ++x)
-          if (x != 0 || y != 0 || z != 0) {
-            d[n][0] = x;
-            d[n][1] = y;
-            d[n][2] = z;
-            ++n;
-          }
-  }
-};
-const Offsets kOffsets;
+// The wavefronts use the 26-neighbourhood: 6- and 18-neighbourhoods were measured to exceed
+// the 0.5 voxel error bound of DESIGN.md; 26 keeps it.
 }  // namespace
 
-void DistanceMap::lower(std::uint32_t packed, std::size_t index) {
-  const std::uint32_t obst = nearest_[index];
-  if (obst == kNone || !(flags_[indexOfPacked(obst)] & kBorder)) return;
+// Calls f(n, vx, vy, vz) for every in-grid 26-neighbour (cell n, voxel (vx, vy, vz)) of the
+// voxel packed in `packed`.
+template <class F>
+inline void DistanceMap::forEachNeighbour(std::uint32_t packed, F&& f) const {
   const int x = int(packed & 0x7FFu), y = int((packed >> 11) & 0x7FFu), z = int(packed >> 22);
-  const int ox = int(obst & 0x7FFu), oy = int((obst >> 11) & 0x7FFu), oz = int(obst >> 22);
-  const bool interior = x > 0 && y > 0 && z > 0 && x + 1 < int(nx_) && y + 1 < int(ny_) &&
-                        z + 1 < int(nz_);
-  const std::ptrdiff_t sy = std::ptrdiff_t(nx_), sz = std::ptrdiff_t(nx_ * ny_);
-  for (const auto& o : kOffsets.d) {
-    const int nxv = x + o[0], nyv = y + o[1], nzv = z + o[2];
-    if (!interior && (nxv < 0 || nyv < 0 || nzv < 0 || nxv >= int(nx_) || nyv >= int(ny_) ||
-                      nzv >= int(nz_))) {
-      continue;
-    }
-    const std::size_t n = std::size_t(std::ptrdiff_t(index) + o[0] + o[1] * sy + o[2] * sz);
-    if (flags_[n] & kRaise) continue;
-    const int dx = nxv - ox, dy = nyv - oy, dz = nzv - oz;
-    const std::uint32_t d = std::uint32_t(dx * dx + dy * dy + dz * dz);
-    if (d <= max_sq_ && d < sq_[n]) {
-      sq_[n] = static_cast<std::uint16_t>(d);
-      nearest_[n] = obst;
-      push(pack(nxv, nyv, nzv), d);
+  const int X = int(nx_), Y = int(ny_), Z = int(nz_);
+  // Offsets of the three x (y, z) layers; a missing layer (grid edge) is skipped.
+  std::uint32_t xo[3], yo[3], zo[3];
+  bool xv[3], yv[3], zv[3];
+  for (int d = 0; d < 3; ++d) {
+    const int a = x + d - 1, b = y + d - 1, c = z + d - 1;
+    xv[d] = a >= 0 && a < X;
+    yv[d] = b >= 0 && b < Y;
+    zv[d] = c >= 0 && c < Z;
+    xo[d] = xv[d] ? x_off_[std::size_t(a)] : 0;
+    yo[d] = yv[d] ? y_off_[std::size_t(b)] : 0;
+    zo[d] = zv[d] ? z_off_[std::size_t(c)] : 0;
+  }
+  for (int dz = 0; dz < 3; ++dz) {
+    if (!zv[dz]) continue;
+    for (int dy = 0; dy < 3; ++dy) {
+      if (!yv[dy]) continue;
+      const std::uint32_t yz = yo[dy] + zo[dz];
+      for (int dx = 0; dx < 3; ++dx) {
+        if (!xv[dx] || (dx == 1 && dy == 1 && dz == 1)) continue;
+        f(std::size_t(xo[dx] + yz), x + dx - 1, y + dy - 1, z + dz - 1);
+      }
     }
   }
 }
 
-void DistanceMap::raise(std::uint32_t packed, std::size_t index) {
-  const int x = int(packed & 0x7FFu), y = int((packed >> 11) & 0x7FFu), z = int(packed >> 22);
-  const bool interior = x > 0 && y > 0 && z > 0 && x + 1 < int(nx_) && y + 1 < int(ny_) &&
-                        z + 1 < int(nz_);
-  const std::ptrdiff_t sy = std::ptrdiff_t(nx_), sz = std::ptrdiff_t(nx_ * ny_);
-  for (const auto& o : kOffsets.d) {
-    const int nxv = x + o[0], nyv = y + o[1], nzv = z + o[2];
-    if (!interior && (nxv < 0 || nyv < 0 || nzv < 0 || nxv >= int(nx_) || nyv >= int(ny_) ||
-                      nzv >= int(nz_))) {
-      continue;
-    }
-    const std::size_t n = std::size_t(std::ptrdiff_t(index) + o[0] + o[1] * sy + o[2] * sz);
-    const std::uint32_t obst = nearest_[n];
-    if (obst == kNone || (flags_[n] & kRaise)) continue;
-    push(pack(nxv, nyv, nzv), sq_[n]);
-    if (!(flags_[indexOfPacked(obst)] & kBorder)) {
-      nearest_[n] = kNone;
-      sq_[n] = kInfSq;
-      flags_[n] |= kRaise;
+void DistanceMap::runRaise() {
+  // 1. Clear every cell whose nearest border voxel is no longer border. Such cells are
+  //    connected to the removed voxel through cells pointing at it, so a flood fill finds
+  //    them all.
+  while (!raise_stack_.empty()) {
+    const std::uint32_t packed = raise_stack_.back();
+    raise_stack_.pop_back();
+    forEachNeighbour(packed, [&](std::size_t n, int nxv, int nyv, int nzv) {
+      Cell& c = cells_[n];
+      if (c.nearest == kNone || (c.flags & kRaise)) return;
+      if (cells_[indexOfPacked(c.nearest)].flags & kBorder) return;
+      c.nearest = kNone;
+      c.sq = kInfSq;
+      c.flags = static_cast<std::uint8_t>((c.flags & ~kQueued) | kRaise);
+      const std::uint32_t np = pack(nxv, nyv, nzv);
+      raise_stack_.push_back(np);
+      cleared_.push_back(np);
+    });
+  }
+  stats_.cells_raised += cleared_.size();
+  // 2. Each cleared cell pulls the best valid candidate among its neighbours' nearest border
+  //    voxels and enters the lower wavefront, which settles the rest.
+  for (const std::uint32_t packed : cleared_) {
+    const std::size_t index = indexOfPacked(packed);
+    const int x = int(packed & 0x7FFu), y = int((packed >> 11) & 0x7FFu), z = int(packed >> 22);
+    std::uint32_t best = max_sq_ + 1, best_obst = kNone;
+    forEachNeighbour(packed, [&](std::size_t n, int, int, int) {
+      const std::uint32_t obst = cells_[n].nearest;
+      if (obst == kNone) return;
+      const int dx = x - int(obst & 0x7FFu), dy = y - int((obst >> 11) & 0x7FFu),
+                dz = z - int(obst >> 22);
+      const std::uint32_t d = std::uint32_t(dx * dx + dy * dy + dz * dz);
+      if (d < best && (cells_[indexOfPacked(obst)].flags & kBorder)) {
+        best = d;
+        best_obst = obst;
+      }
+    });
+    Cell& c = cells_[index];
+    c.flags &= static_cast<std::uint8_t>(~kRaise);
+    if (best_obst != kNone && best < c.sq) {
+      c.sq = static_cast<std::uint16_t>(best);
+      c.nearest = best_obst;
+      c.flags |= kQueued;
+      push(packed, best);
     }
   }
-  flags_[index] &= static_cast<std::uint8_t>(~kRaise);
+  cleared_.clear();
+}
+
+void DistanceMap::lower(std::uint32_t packed, std::size_t cell) {
+  const std::uint32_t obst = cells_[cell].nearest;
+  if (obst == kNone) return;
+  const int ox = int(obst & 0x7FFu), oy = int((obst >> 11) & 0x7FFu), oz = int(obst >> 22);
+  forEachNeighbour(packed, [&](std::size_t n, int nxv, int nyv, int nzv) {
+    Cell& c = cells_[n];
+    const int dx = nxv - ox, dy = nyv - oy, dz = nzv - oz;
+    const std::uint32_t d = std::uint32_t(dx * dx + dy * dy + dz * dz);
+    if (d <= max_sq_ && d < c.sq) {
+      c.sq = static_cast<std::uint16_t>(d);
+      c.nearest = obst;
+      c.flags |= kQueued;
+      ++stats_.cells_improved;
+      push(pack(nxv, nyv, nzv), d);
+    }
+  });
 }
 
 void DistanceMap::processQueue() {
@@ -216,9 +258,11 @@ void DistanceMap::processQueue() {
     --queue_size_;
     ++stats_.cells_popped;
     const std::size_t index = indexOfPacked(packed);
-    if (flags_[index] & kRaise) {
-      raise(packed, index);
-    } else if (sq_[index] == key) {
+    Cell& cell = cells_[index];
+    // Stale entries (the cell was lowered again, or already spread at this key) are skipped.
+    if ((cell.flags & kQueued) && cell.sq == key) {
+      cell.flags &= static_cast<std::uint8_t>(~kQueued);
+      ++stats_.cells_lowered;
       lower(packed, index);
     }
   }
@@ -242,6 +286,7 @@ void DistanceMap::update(const OccupancyGrid& grid, const VoxelChanges& changes)
     }
   }
   const bool changed = stats_.borders_added + stats_.borders_removed + stats_.sign_changes > 0;
+  runRaise();
   processQueue();
   if (changed) ++version_;
 }
@@ -252,22 +297,23 @@ void DistanceMap::reset(const OccupancyGrid& grid) {
   for (auto& b : buckets_) b.clear();
   queue_size_ = 0;
   queue_min_ = 0;
-  std::fill(nearest_.begin(), nearest_.end(), kNone);
-  std::fill(sq_.begin(), sq_.end(), kInfSq);
-  std::fill(flags_.begin(), flags_.end(), std::uint8_t{0});
+  raise_stack_.clear();
+  cleared_.clear();
+  std::fill(cells_.begin(), cells_.end(), Cell{});
   for (std::size_t k = 0; k < nz_; ++k)
     for (std::size_t j = 0; j < ny_; ++j)
       for (std::size_t i = 0; i < nx_; ++i) {
         const std::size_t index = i + nx_ * (j + ny_ * k);
+        Cell& c = cells_[cellIndex(int(i), int(j), int(k))];
         if (grid.isFreeAtIndex(index)) {
-          flags_[index] = kFree;
+          c.flags = kFree;
           ++stats_.sign_changes;
         } else if (grid.isBorderAtIndex(index)) {
-          flags_[index] = kBorder;
-          nearest_[index] = pack(int(i), int(j), int(k));
-          sq_[index] = 0;
+          c.flags = kBorder | kQueued;
+          c.nearest = pack(int(i), int(j), int(k));
+          c.sq = 0;
           ++stats_.borders_added;
-          push(nearest_[index], 0);
+          push(c.nearest, 0);
         }
       }
   processQueue();

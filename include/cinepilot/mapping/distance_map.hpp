@@ -17,17 +17,19 @@ namespace cinepilot::mapping {
 
 /// Dense signed distance map, updated by raise/lower wavefronts from the voxels whose border
 /// status changed (the dynamic brushfire of Lau et al. 2013, in 3-D with 26-connectivity and
-/// a bucketed priority queue). Each voxel stores its nearest border voxel, so values are true
+/// a bucketed priority queue). A removed border voxel first clears (raises) every cell that
+/// pointed at it; each cleared cell then pulls the best still-valid candidate from its 26
+/// neighbours, and one lower wavefront (ordered by distance) settles everything. Each voxel stores its nearest border voxel, so values are true
 /// distances to a real border voxel: never below the exact value, and at most a small fraction
 /// of a voxel above it (tests check <= 0.5 voxel against brute force after every update).
 ///
-/// Memory: 7 bytes per voxel (nearest border voxel 4, squared distance 2, flags 1), i.e.
-/// 43.75 MB at the default 250 x 250 x 100, plus the wavefront queue (transient).
+/// Memory: 8 bytes per voxel (nearest border voxel 4, squared distance 2, flags 1, spare 1),
+/// i.e. 50 MB at the default 250 x 250 x 100, plus the wavefront queues (transient).
 ///
 /// Thread safety: `update` / `reset` write; every other method is const and safe to call from
 /// several threads while no writer runs. The planner can poll `version()` to see that the map
-/// changed and take a copy (the copy constructor copies the dense arrays: ~44 MB, about 10 ms
-/// at the default size) to plan on a stable snapshot.
+/// changed and take a copy (the copy constructor copies the dense array: 50 MB, on the order
+/// of 10-20 ms at the default size) to plan on a stable snapshot.
 class DistanceMap : public SignedDistanceField {
  public:
   /// Map over `spec` with everything unknown (every voxel reads `-truncation`), matching a
@@ -36,7 +38,7 @@ class DistanceMap : public SignedDistanceField {
   /// @throws std::invalid_argument for an invalid spec or truncation.
   DistanceMap(const GridSpec& spec, double truncation);
 
-  DistanceMap(const DistanceMap&) = default;             ///< deep copy (~7 bytes per voxel)
+  DistanceMap(const DistanceMap&) = default;             ///< deep copy (8 bytes per voxel)
   DistanceMap& operator=(const DistanceMap&) = default;
   DistanceMap(DistanceMap&&) noexcept = default;
   DistanceMap& operator=(DistanceMap&&) noexcept = default;
@@ -80,6 +82,9 @@ class DistanceMap : public SignedDistanceField {
     std::size_t borders_removed = 0;  ///< voxels that stopped being border
     std::size_t sign_changes = 0;     ///< voxels whose Free flag flipped
     std::size_t cells_popped = 0;     ///< wavefront queue pops
+    std::size_t cells_raised = 0;     ///< cells cleared because their border voxel went away
+    std::size_t cells_lowered = 0;    ///< pops that spread a lower
+    std::size_t cells_improved = 0;   ///< distance decreases written
   };
   const UpdateStats& lastUpdateStats() const { return stats_; }
 
@@ -91,32 +96,50 @@ class DistanceMap : public SignedDistanceField {
  private:
   static constexpr std::uint32_t kNone = 0xFFFFFFFFu;
   static constexpr std::uint16_t kInfSq = 0xFFFFu;
-  static constexpr std::uint8_t kFree = 1, kBorder = 2, kRaise = 4;
+  /// kQueued: a lower entry with key == sq_ is pending (suppresses duplicate entries).
+  static constexpr std::uint8_t kFree = 1, kBorder = 2, kRaise = 4, kQueued = 8;
+
+  /// One voxel of the map: 8 bytes, so a neighbourhood scan touches one array.
+  struct Cell {
+    std::uint32_t nearest = kNone;  ///< packed (i, j, k) of the nearest border voxel, or kNone
+    std::uint16_t sq = kInfSq;      ///< squared distance to it [voxels^2], or kInfSq
+    std::uint8_t flags = 0;         ///< kFree | kBorder | kRaise | kQueued
+    std::uint8_t spare = 0;
+  };
 
   std::uint32_t pack(int i, int j, int k) const {
     return static_cast<std::uint32_t>(i) | (static_cast<std::uint32_t>(j) << 11) |
            (static_cast<std::uint32_t>(k) << 22);
   }
-  std::size_t indexOfPacked(std::uint32_t p) const {
-    return (p & 0x7FFu) + nx_ * (((p >> 11) & 0x7FFu) + ny_ * (p >> 22));
+  /// Cells are stored in 8x8x8 bricks (4 KB each) so that a 26-neighbourhood and a local
+  /// wavefront stay within a few pages; cellIndex maps a voxel to its cell.
+  std::size_t cellIndex(int i, int j, int k) const {
+    return std::size_t(x_off_[std::size_t(i)]) + y_off_[std::size_t(j)] + z_off_[std::size_t(k)];
   }
-  double unsignedDistanceAt(std::size_t index) const;
-  double signedDistanceAt(std::size_t index) const;
+  std::size_t indexOfPacked(std::uint32_t p) const {
+    return cellIndex(int(p & 0x7FFu), int((p >> 11) & 0x7FFu), int(p >> 22));
+  }
+  std::size_t cellIndex(const Eigen::Vector3i& v) const { return cellIndex(v.x(), v.y(), v.z()); }
+  template <class F>
+  void forEachNeighbour(std::uint32_t packed, F&& f) const;
+  double unsignedDistanceAt(std::size_t cell) const;
+  double signedDistanceAt(std::size_t cell) const;
   void checkSpec(const OccupancyGrid& grid) const;
   void recheck(const OccupancyGrid& grid, const Eigen::Vector3i& voxel);
   void push(std::uint32_t packed, std::uint32_t key);
+  void runRaise();
   void processQueue();
-  void raise(std::uint32_t packed, std::size_t index);
-  void lower(std::uint32_t packed, std::size_t index);
+  void lower(std::uint32_t packed, std::size_t cell);
 
   GridSpec spec_;
   double truncation_m_ = 5;
   std::uint32_t max_sq_ = 25;  ///< largest kept squared distance [voxels^2]
   std::size_t nx_ = 0, ny_ = 0, nz_ = 0;
-  std::vector<std::uint32_t> nearest_;  ///< packed (i, j, k) of the nearest border, or kNone
-  std::vector<std::uint16_t> sq_;       ///< squared distance to it [voxels^2], or kInfSq
-  std::vector<std::uint8_t> flags_;     ///< kFree | kBorder | kRaise
-  std::vector<std::vector<std::uint32_t>> buckets_;  ///< wavefront queue by squared distance
+  std::vector<std::uint32_t> x_off_, y_off_, z_off_;  ///< brick layout tables
+  std::vector<Cell> cells_;                          ///< dense, brick order (see cellIndex)
+  std::vector<std::vector<std::uint32_t>> buckets_;  ///< lower queue by squared distance
+  std::vector<std::uint32_t> raise_stack_;           ///< cleared cells still to spread
+  std::vector<std::uint32_t> cleared_;               ///< every cell cleared in this update
   std::uint32_t queue_min_ = 0;
   std::size_t queue_size_ = 0;
   std::uint64_t version_ = 0;
