@@ -576,8 +576,8 @@ ActorCrop CameraSimulator::renderActorCrop(ActorKind kind, double heading_image_
   if (!(distance_m > 1) || size_px < 8 || !std::isfinite(heading_image_rad) || !std::isfinite(elevation_rad))
     throw std::invalid_argument("renderActorCrop: needs distance_m > 1, size_px >= 8 and finite angles");
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  static const World kEmpty;
-  const World& world = background ? *background : kEmpty;
+  const World empty;
+  const World& world = background ? *background : empty;
   // A camera narrow enough that the actor fills a good part of the frame.
   const int frame_px = std::max(96, 3 * size_px);
   const CameraModel K = CameraModel::fromHorizontalFov(frame_px, frame_px, 40 * M_PI / 180);

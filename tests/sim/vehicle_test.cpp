@@ -139,3 +139,20 @@ TEST(SimFlightInterface, RefusesBeforeStartAndIsThreadSafe) {
   EXPECT_NEAR(fi.state().timestamp, 10.0, 1e-9);
   EXPECT_LT((fi.state().position_W - Eigen::Vector3d(5, 5, 3)).norm(), 0.1);
 }
+
+TEST(SensorPoses, FollowTheVehicleAndGimbal) {
+  VehicleState s;
+  s.position_W = Eigen::Vector3d(1, 2, 5);
+  s.yaw_rad = M_PI / 2;
+  s.gimbal.pitch_rad = 0.3;  // tilted down
+  const Eigen::Isometry3d T_W_C = cameraPoseOf(s);
+  const Eigen::Vector3d axis = T_W_C.linear().col(2);  // optical axis in W
+  EXPECT_NEAR(axis.x(), 0.0, 1e-12);
+  EXPECT_NEAR(axis.y(), std::cos(0.3), 1e-12);
+  EXPECT_NEAR(axis.z(), -std::sin(0.3), 1e-12);
+  EXPECT_LT((T_W_C.translation() - s.position_W).norm(), 1e-12);
+  Eigen::Isometry3d T_B_L = Eigen::Isometry3d::Identity();
+  T_B_L.translation() = Eigen::Vector3d(0.1, 0, -0.2);
+  const Eigen::Isometry3d T_W_L = lidarPose(s, T_B_L);
+  EXPECT_LT((T_W_L.translation() - Eigen::Vector3d(1, 2.1, 4.8)).norm(), 1e-12);
+}

@@ -5,8 +5,10 @@
 /// `SimFlightInterface` exposes it to the flight-control stage as a `control::FlightInterface`.
 
 #include <mutex>
+#include <string>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "cinepilot/control/flight_interface.hpp"
 #include "cinepilot/core/frames.hpp"
@@ -70,6 +72,18 @@ class SimVehicle {
   GimbalAngles gimbal_, gimbal_cmd_;
   control::Setpoint setpoint_;
 };
+
+/// The LiDAR's pose in W for a vehicle state and the mount T_B_L (config).
+inline Eigen::Isometry3d lidarPose(const VehicleState& state, const Eigen::Isometry3d& T_B_L) {
+  return bodyPose(state.position_W, state.yaw_rad) * T_B_L;
+}
+
+/// The gimbal camera's optical frame in W for a vehicle state (frames.hpp cameraPose), with the
+/// gimbal origin `t_B_G` in the body frame.
+inline Eigen::Isometry3d cameraPoseOf(const VehicleState& state,
+                                      const Eigen::Vector3d& t_B_G = Eigen::Vector3d::Zero()) {
+  return cameraPose(bodyPose(state.position_W, state.yaw_rad), state.gimbal, t_B_G);
+}
 
 /// `control::FlightInterface` over a SimVehicle, shared between the simulator thread (which
 /// calls `step`) and the flight-control thread (which calls `state`, `sendSetpoint`,
