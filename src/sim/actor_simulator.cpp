@@ -169,4 +169,19 @@ void ActorSimulator::substep(double dt) {
   st.gait_phase_rad = std::fmod(st.gait_phase_rad + dt * st.speed_mps / wheel_radius, 2 * M_PI);
 }
 
+std::vector<Primitive> actorShapes(const ActorState& state, ActorKind kind) {
+  const Eigen::Vector3d& c = state.position_W;
+  if (!c.allFinite()) return {};
+  if (kind == ActorKind::kPerson) {
+    const double ground = c.z() - 1.0;
+    return {Capsule{Eigen::Vector3d(c.x(), c.y(), ground + 0.25), Eigen::Vector3d(c.x(), c.y(), ground + 1.55), 0.25}};
+  }
+  const bool car = kind == ActorKind::kCar;
+  const double half_len = car ? 2.1 : 0.9, half_wid = car ? 0.9 : 0.3, height = car ? 1.5 : 1.8;
+  const double ground = c.z() - (car ? 0.75 : 1.0);
+  const double cy = std::abs(std::cos(state.yaw_rad)), sy = std::abs(std::sin(state.yaw_rad));
+  const double ex = half_len * cy + half_wid * sy, ey = half_len * sy + half_wid * cy;
+  return {Box{Eigen::Vector3d(c.x() - ex, c.y() - ey, ground + 0.02), Eigen::Vector3d(c.x() + ex, c.y() + ey, ground + height)}};
+}
+
 }  // namespace cinepilot::sim

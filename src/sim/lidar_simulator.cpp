@@ -27,7 +27,8 @@ LidarSimulator::LidarSimulator(const LidarSpec& spec, const World& world, std::u
   bin_candidates_.resize(bins_);
 }
 
-LidarScan LidarSimulator::scan(const Eigen::Isometry3d& T_W_L, double timestamp) {
+LidarScan LidarSimulator::scan(const Eigen::Isometry3d& T_W_L, double timestamp,
+                               const std::vector<Primitive>& dynamic) {
   LidarScan out;
   out.timestamp = out.timestamp_sample = timestamp;
   if (!T_W_L.matrix().allFinite()) return out;
@@ -36,15 +37,18 @@ LidarScan LidarSimulator::scan(const Eigen::Isometry3d& T_W_L, double timestamp)
   const Eigen::Vector3d o = T_W_L.translation();
   const double max_r = spec_.max_range_m;
   const auto& objects = world_.objects();
+  const int n_static = static_cast<int>(objects.size());
+  const int n_all = n_static + static_cast<int>(dynamic.size());
+  auto shape = [&](int i) -> const Primitive& { return i < n_static ? objects[i].shape : dynamic[i - n_static]; };
 
   // Bin every object within range by the azimuth (in L) its bounding box can cover, with the
   // elevation of its bounding sphere checked against the FOV.
   for (auto& bin : bin_candidates_) bin.clear();
   const double el_lo = std::min(spec_.fov_min_rad, spec_.fov_max_rad) - 1e-6;
   const double el_hi = std::max(spec_.fov_min_rad, spec_.fov_max_rad) + 1e-6;
-  for (int i = 0; i < static_cast<int>(objects.size()); ++i) {
+  for (int i = 0; i < n_all; ++i) {
     Eigen::Vector3d lo, hi;
-    bounds(objects[i].shape, &lo, &hi);
+    bounds(shape(i), &lo, &hi);
     const Eigen::Vector3d near_pt = o.cwiseMax(lo).cwiseMin(hi);
     const double near_m = (near_pt - o).norm();
     if (near_m > max_r) continue;
@@ -121,7 +125,7 @@ LidarScan LidarSimulator::scan(const Eigen::Isometry3d& T_W_L, double timestamp)
       }
       for (const Candidate& c : cands) {
         if (c.near_m > best) break;
-        const auto t = raycast(objects[c.index].shape, o, d_W, best);
+        const auto t = raycast(shape(c.index), o, d_W, best);
         if (t && *t <= best) {
           best = *t;
           hit = true;
@@ -136,7 +140,8 @@ LidarScan LidarSimulator::scan(const Eigen::Isometry3d& T_W_L, double timestamp)
   return out;
 }
 
-LidarScan LidarSimulator::scanReference(const Eigen::Isometry3d& T_W_L, double timestamp) const {
+LidarScan LidarSimulator::scanReference(const Eigen::Isometry3d& T_W_L, double timestamp,
+                                        const std::vector<Primitive>& dynamic) const {
   LidarScan out;
   out.timestamp = out.timestamp_sample = timestamp;
   if (!T_W_L.matrix().allFinite()) return out;
@@ -145,7 +150,11 @@ LidarScan LidarSimulator::scanReference(const Eigen::Isometry3d& T_W_L, double t
   out.is_hit.resize(n);
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector3d d_W = T_W_L.linear() * directions_L_[i];
-    const auto t = world_.field().raycast(T_W_L.translation(), d_W, spec_.max_range_m);
+    auto t = world_.field().raycast(T_W_L.translation(), d_W, spec_.max_range_m);
+    for (const Primitive& shape : dynamic) {
+      const auto td = raycast(shape, T_W_L.translation(), d_W, t ? *t : spec_.max_range_m);
+      if (td && (!t || *td < *t)) t = td;
+    }
     out.points_L[i] = (directions_L_[i] * (t ? *t : spec_.max_range_m)).cast<float>();
     out.is_hit[i] = t ? 1 : 0;
   }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "cinepilot/core/frames.hpp"
+#include "cinepilot/sim/actor_simulator.hpp"
 #include "cinepilot/sim/lidar_simulator.hpp"
 
 using namespace cinepilot;
@@ -129,4 +130,32 @@ TEST(Lidar, NonFinitePoseGivesEmptyScan) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.translation().x() = std::nan("");
   EXPECT_TRUE(lidar.scan(T, 0).points_L.empty());
+}
+
+TEST(Lidar, SeesTheActorBody) {
+  const World w(scene());
+  LidarSpec spec;
+  spec.noise_m = 0;
+  LidarSimulator lidar(spec, w);
+  ActorState actor;
+  actor.position_W = Eigen::Vector3d(6, 5, 1.0);  // 6 m in front of the sensor
+  const std::vector<Primitive> body = actorShapes(actor, ActorKind::kPerson);
+  ASSERT_EQ(body.size(), 1u);
+  const Eigen::Isometry3d T = pose({0, 5, 1.2}, 0.0, 0, 0);
+  const LidarScan with = lidar.scan(T, 0, body), without = lidar.scan(T, 0);
+  const LidarScan ref = lidar.scanReference(T, 0, body);
+  int on_actor = 0;
+  for (std::size_t i = 0; i < with.points_L.size(); ++i) {
+    ASSERT_EQ(with.is_hit[i], ref.is_hit[i]);
+    ASSERT_LT((with.points_L[i] - ref.points_L[i]).norm(), 1e-4f);
+    const Eigen::Vector3d p_W = T * with.points_L[i].cast<double>();
+    if (with.is_hit[i] && std::abs(signedDistance(body[0], p_W)) < 1e-6) {
+      ++on_actor;
+      EXPECT_LT(with.points_L[i].norm(), without.points_L[i].norm() + 1e-4f);
+    }
+  }
+  // 0.5 m wide at 6 m: ~4.8 deg = 24 columns, times the beams that cross 1.3 m of height.
+  EXPECT_GT(on_actor, 50);
+  const std::vector<Primitive> car = actorShapes(actor, ActorKind::kCar);
+  EXPECT_TRUE(std::holds_alternative<Box>(car[0]));
 }

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 
+#include "cinepilot/core/primitive_field.hpp"
 #include "cinepilot/sim/scenario.hpp"
 
 namespace cinepilot::sim {
@@ -82,5 +83,10 @@ class ActorSimulator {
   ActorState state_;
   double s_ = 0;                         // progress along the path [m] (unwrapped)
 };
+
+/// The actor's body as solids in W for the LiDAR (a person: a capsule from 0.25 m to 1.55 m,
+/// radius 0.25 m; a bicycle: a 1.8 x 0.6 x 1.8 m box; a car: a 4.2 x 1.8 x 1.5 m box, as
+/// axis-aligned boxes of the yawed footprint: bounding, so slightly larger when diagonal).
+std::vector<Primitive> actorShapes(const ActorState& state, ActorKind kind);
 
 }  // namespace cinepilot::sim

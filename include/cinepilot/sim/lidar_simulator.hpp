@@ -28,11 +28,16 @@ class LidarSimulator {
   LidarSimulator(const LidarSpec& spec, const World& world, std::uint64_t seed = 1);
 
   /// One revolution from the true sensor pose T_W_L, stamped `timestamp` (both stamps).
+  /// `dynamic` are moving solids that the beams also hit (the actor's body: see
+  /// `actorShapes` in actor_simulator.hpp), in W; they are not part of the World's field.
   /// A non-finite pose returns an empty scan.
-  LidarScan scan(const Eigen::Isometry3d& T_W_L, double timestamp);
+  LidarScan scan(const Eigen::Isometry3d& T_W_L, double timestamp,
+                 const std::vector<Primitive>& dynamic = {});
 
-  /// Reference implementation (PrimitiveField::raycast per ray, no noise); for tests.
-  LidarScan scanReference(const Eigen::Isometry3d& T_W_L, double timestamp) const;
+  /// Reference implementation (PrimitiveField::raycast per ray plus brute force over
+  /// `dynamic`, no noise); for tests.
+  LidarScan scanReference(const Eigen::Isometry3d& T_W_L, double timestamp,
+                          const std::vector<Primitive>& dynamic = {}) const;
 
   int raysPerScan() const { return static_cast<int>(directions_L_.size()); }
   int beams() const { return spec_.beams; }

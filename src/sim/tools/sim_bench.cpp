@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
       T_W_L.translation() += Eigen::Vector3d(0, 0, -0.15);
       auto a0 = Clock::now();
       const double c0 = cpuMs();
-      const LidarScan scan = lidar.scan(T_W_L, a.time_s);
+      const LidarScan scan = lidar.scan(T_W_L, a.time_s, sim::actorShapes(a, sc.actor.kind));
       const double c1 = cpuMs();
       auto a1 = Clock::now();
       sim::CameraTruth truth;
