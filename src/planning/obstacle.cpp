@@ -74,4 +74,26 @@ double ObstacleCost::evaluate(const Eigen::MatrixX3d& Q, const Eigen::Vector3d& 
   return weight * value;
 }
 
+bool ObstacleCost::pathCertifiedClear(const Eigen::MatrixX3d& Q, const Eigen::Vector3d& q0,
+                                      const SignedDistanceField& map) {
+  const Eigen::Index n = Q.rows();
+  const int s = config_.samples_per_segment;
+  points_.resize(n * s + 1, 3);
+  points_.row(0) = q0.transpose();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::RowVector3d prev = i == 0 ? Eigen::RowVector3d(q0.transpose()) : Q.row(i - 1);
+    for (int j = 1; j <= s; ++j) {
+      const double w = static_cast<double>(j) / s;
+      points_.row(1 + i * s + j - 1) = (1 - w) * prev + w * Q.row(i);
+    }
+  }
+  map.distances(points_, &dist_, nullptr);
+  for (Eigen::Index k = 0; k < points_.rows(); ++k) {
+    if (!(dist_(k) > 0)) return false;
+    if (k > 0 && !(dist_(k - 1) + dist_(k) > (points_.row(k) - points_.row(k - 1)).norm()))
+      return false;
+  }
+  return true;
+}
+
 }  // namespace cinepilot::planning

@@ -55,6 +55,10 @@ double PlanningProblem::evaluate(const Eigen::MatrixX3d& Q, CostTerms* terms,
   return t.total;
 }
 
+bool PlanningProblem::pathCertifiedClear(const Eigen::MatrixX3d& Q) {
+  return obstacle_.pathCertifiedClear(Q, start_, *map_);
+}
+
 Eigen::MatrixX3d PlanningProblem::quadraticLinearTerm() const {
   const double inv = 1.0 / (config_.n - 1);
   return (smoothness_.linearTerm(start_) - config_.lambda_shot * viewpoints_) * inv;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -21,6 +22,12 @@ std::string num(double v) {
   std::ostringstream os;
   os << v;
   return os.str();
+}
+
+double threadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
 }
 
 double wrapPi(double a) {
@@ -268,6 +275,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
                                    const Trajectory* warm_start) {
   using Clock = std::chrono::steady_clock;
   const auto t_begin = Clock::now();
+  const double cpu_begin = threadCpuMs();
   Impl& s = *impl_;
   const PlannerConfig& c = s.config;
   PlanResult result;
@@ -275,6 +283,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
   result.trajectory.dt = c.dt;
   auto finish = [&](PlanResult& r) {
     r.solve_ms = std::chrono::duration<double, std::milli>(Clock::now() - t_begin).count();
+    r.solve_cpu_ms = threadCpuMs() - cpu_begin;
     return std::move(r);
   };
 
@@ -288,8 +297,10 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
   result.start_in_collision = in.start_in_collision;
   s.problem.setData(in.start, in.actor, in.viewpoints, map);
 
-  auto elapsed_ms = [&] {
-    return std::chrono::duration<double, std::milli>(Clock::now() - t_begin).count();
+  auto trace = [&](double cost) {
+    result.cost_trace.push_back(
+        {std::chrono::duration<double, std::milli>(Clock::now() - t_begin).count(),
+         threadCpuMs() - cpu_begin, cost});
   };
   result.cost_trace.reserve(2 * static_cast<size_t>(c.max_iterations) + 2);
 
@@ -331,7 +342,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
       *cost = trial_cost;
       terms = trial_terms;
       clearance = trial_clearance;
-      result.cost_trace.emplace_back(elapsed_ms(), *cost);
+      trace(*cost);
       step = std::min(max_step, 2.0 * step);
       if (decrease < c.relative_tolerance) {
         *converged = true;
@@ -350,7 +361,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     return finish(result);
   }
   result.initial_cost = terms;
-  result.cost_trace.emplace_back(elapsed_ms(), cost);
+  trace(cost);
   bool converged = false;
   int iterations = descend(&cost, &converged, c.max_iterations);
 
@@ -391,6 +402,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
 
   result.cost = terms;
   result.min_clearance_m = clearance;
+  result.path_certified_clear = s.problem.pathCertifiedClear(s.q);
   result.trajectory.waypoints = s.q;
   result.trajectory.yaw = yawTowardsActor(s.q, in.actor);
   if (in.start_in_collision) {

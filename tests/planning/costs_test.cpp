@@ -196,6 +196,37 @@ TEST(ObstacleCost, ValueIsDtWeightedSumOverSegmentSamples) {
   EXPECT_NEAR(cost.evaluate(q, q0, field), kDt / 2 * expected, 1e-12);
 }
 
+TEST(ObstacleCost, PathCertificationAgreesWithExactSegmentTests) {
+  // Random short polylines near a sphere: a certified path is clear by exact ray casting,
+  // and a path that exact ray casting finds blocked is never certified.
+  PrimitiveField field;
+  field.add(Sphere{Eigen::Vector3d(0, 0, 3), 1.0});
+  field.finalize();
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(-2.5, 2.5);
+  ObstacleCost cost(ObstacleCostConfig{2.0, 2, kDt});
+  int certified = 0, blocked = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Eigen::Vector3d q0(u(rng), u(rng), 3 + u(rng));
+    Eigen::MatrixX3d q(3, 3);
+    for (int i = 0; i < 3; ++i) q.row(i) << u(rng), u(rng), 3 + u(rng);
+    bool clear = field.exactDistance(q0) > 0;
+    Eigen::Vector3d prev = q0;
+    for (int i = 0; i < 3; ++i) {
+      clear = clear && field.segmentClear(prev, q.row(i).transpose());
+      prev = q.row(i).transpose();
+    }
+    const bool ok = cost.pathCertifiedClear(q, q0, field);
+    if (ok) {
+      EXPECT_TRUE(clear) << trial;
+      ++certified;
+    }
+    blocked += !clear;
+  }
+  EXPECT_GT(certified, 10);
+  EXPECT_GT(blocked, 10);
+}
+
 TEST(OcclusionCost, GradientMatchesFiniteDifferences) {
   std::mt19937 rng(5);
   const PrimitiveField field = testField();

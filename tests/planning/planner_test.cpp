@@ -129,10 +129,11 @@ TEST(TrajectoryPlanner, CostNeverRisesAndResultIsConsistent) {
 
 TEST(TrajectoryPlanner, WallOfSpheresKeepsPositiveClearanceAlongSegments) {
   // Static actor; the left shot's ideal viewpoint is at y ~ 7.5; the drone starts at y = 20
-  // behind a wall of spheres at y = 14.
+  // behind a wall of unit spheres at y = 14, 1.25 m apart (no holes: the gap between four
+  // neighbours is 0.88 m from each centre).
   PrimitiveField field;
-  for (double x = -4.5; x <= 4.5; x += 1.5)
-    for (double z = 1; z <= 7; z += 1.5) field.add(Sphere{Eigen::Vector3d(x, 14, z), 1.0});
+  for (double x = -5; x <= 5; x += 1.25)
+    for (double z = 0.5; z <= 7.5; z += 1.25) field.add(Sphere{Eigen::Vector3d(x, 14, z), 1.0});
   field.finalize();
   PlannerConfig config;
   TrajectoryPlanner planner(config);
@@ -159,6 +160,7 @@ TEST(TrajectoryPlanner, WallOfSpheresKeepsPositiveClearanceAlongSegments) {
   EXPECT_FALSE(r.start_in_collision);
   expectPathClear(field, start, r.trajectory.waypoints);
   EXPECT_GT(r.min_clearance_m, 0);
+  EXPECT_TRUE(r.path_certified_clear);
 }
 
 TEST(TrajectoryPlanner, AvoidsOcclusionByAColumn) {
@@ -362,6 +364,7 @@ TEST(TrajectoryPlanner, StartInsideAnObstacleEscapesAndIsFlagged) {
       planner.plan(start, staticActor(config.n, Eigen::Vector3d(0, 0, 1)), ShotSpec{}, field);
   ASSERT_NE(r.status, PlanStatus::InvalidInput) << r.message;
   EXPECT_TRUE(r.start_in_collision);
+  EXPECT_FALSE(r.path_certified_clear);
   EXPECT_FALSE(r.message.empty());
   EXPECT_TRUE(r.trajectory.waypoints.allFinite());
   // It gets out: the second half of the path is clear of the sphere.

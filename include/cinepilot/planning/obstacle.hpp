@@ -53,6 +53,13 @@ class ObstacleCost {
                   const SignedDistanceField& map, Eigen::MatrixX3d* gradient = nullptr,
                   double* min_distance = nullptr);
 
+  /// True when every point of the polyline q0 -> q_1 -> ... -> q_n is certified free: the
+  /// distances at q0 and at every sample are > 0 and consecutive samples a, b satisfy
+  /// d(a) + d(b) > |a - b| (a 1-Lipschitz distance field cannot reach 0 between them). Exact
+  /// for analytic fields; for a voxel map it is as good as the map's distances.
+  bool pathCertifiedClear(const Eigen::MatrixX3d& Q, const Eigen::Vector3d& q0,
+                          const SignedDistanceField& map);
+
  private:
   ObstacleCostConfig config_;
   Eigen::MatrixX3d points_, grad_d_;

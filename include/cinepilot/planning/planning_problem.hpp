@@ -41,6 +41,9 @@ class PlanningProblem {
   /// l1 I)/(n-1). The obstacle-free optimum solves M Q = -b.
   Eigen::MatrixX3d quadraticLinearTerm() const;
 
+  /// `ObstacleCost::pathCertifiedClear` for Q after the bound start.
+  bool pathCertifiedClear(const Eigen::MatrixX3d& Q);
+
  private:
   PlannerConfig config_;
   SmoothnessCost smoothness_;

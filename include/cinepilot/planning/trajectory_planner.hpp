@@ -18,7 +18,6 @@
 #include <memory>
 #include <optional>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -41,7 +40,7 @@ struct PlannerConfig {
   /// l1: shot-quality weight (> 0; it keeps the metric M positive definite).
   double lambda_shot = 1.0;
   /// l2: obstacle weight, >= 0.
-  double lambda_obstacle = 20.0;
+  double lambda_obstacle = 50.0;
   /// l3: occlusion weight, >= 0.
   double lambda_occlusion = 2.0;
 
@@ -118,10 +117,21 @@ struct PlanResult {
   /// [m] smallest signed distance over the obstacle samples of the result (waypoints and
   /// segment samples), as read from the map.
   double min_clearance_m = 0;
+  /// Every point of the flown polyline start -> q_1 -> ... -> q_n is certified free by the
+  /// map's distances (ObstacleCost::pathCertifiedClear): the integrator's safety check.
+  bool path_certified_clear = false;
   int cost_evaluations = 0;                 ///< trial evaluations (accepted + rejected)
-  /// (elapsed [ms] since plan() began, total cost) at the initial guess and after every
-  /// accepted step: the convergence history, for benchmarks.
-  std::vector<std::pair<double, double>> cost_trace;
+  /// [ms] CPU time of the calling thread spent in plan() (solve_ms is wall time; the two
+  /// differ when the machine is loaded).
+  double solve_cpu_ms = 0;
+  /// One entry at the initial guess and one after every accepted step (and at the restart
+  /// point): the convergence history, for benchmarks.
+  struct TracePoint {
+    double wall_ms = 0;  ///< [ms] wall time since plan() began
+    double cpu_ms = 0;   ///< [ms] thread CPU time since plan() began
+    double cost = 0;     ///< total cost J
+  };
+  std::vector<TracePoint> cost_trace;
 };
 
 /// The optimised inputs of one plan, exactly as `plan()` uses them (exposed for benchmarks

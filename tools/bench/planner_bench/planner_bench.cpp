@@ -134,30 +134,40 @@ class CeresCost final : public ceres::FirstOrderFunction {
   mutable Eigen::MatrixX3d q_, g_;
 };
 
-// Records (elapsed ms, cost) at every Ceres iteration.
+using TracePoint = PlanResult::TracePoint;
+
+double threadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+// Records (wall ms, CPU ms, cost) at every Ceres iteration.
 class TraceCallback final : public ceres::IterationCallback {
  public:
-  explicit TraceCallback(Clock::time_point t0) : t0_(t0) {}
+  TraceCallback(Clock::time_point t0, double cpu0) : t0_(t0), cpu0_(cpu0) {}
   ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
-    trace.emplace_back(std::chrono::duration<double, std::milli>(Clock::now() - t0_).count(),
-                       s.cost);
+    trace.push_back({std::chrono::duration<double, std::milli>(Clock::now() - t0_).count(),
+                     threadCpuMs() - cpu0_, s.cost});
     return ceres::SOLVER_CONTINUE;
   }
-  std::vector<std::pair<double, double>> trace;
+  std::vector<TracePoint> trace;
 
  private:
   Clock::time_point t0_;
+  double cpu0_;
 };
 
 struct CeresOutcome {
   double final_cost = 0;
-  std::vector<std::pair<double, double>> trace;
+  std::vector<TracePoint> trace;
 };
 
 CeresOutcome runCeres(PlanningProblem& problem, const Eigen::MatrixX3d& initial,
                       double max_time_s) {
   std::vector<double> x(initial.data(), initial.data() + initial.size());
   const auto t0 = Clock::now();
+  const double cpu0 = threadCpuMs();
   ceres::GradientProblem gp(new CeresCost(&problem));
   ceres::GradientProblemSolver::Options options;
   options.line_search_direction_type = ceres::LBFGS;
@@ -167,24 +177,23 @@ CeresOutcome runCeres(PlanningProblem& problem, const Eigen::MatrixX3d& initial,
   options.gradient_tolerance = 1e-12;
   options.parameter_tolerance = 1e-12;
   options.logging_type = ceres::SILENT;
-  TraceCallback trace(t0);
+  TraceCallback trace(t0, cpu0);
   options.callbacks.push_back(&trace);
   ceres::GradientProblemSolver::Summary summary;
   ceres::Solve(options, gp, x.data(), &summary);
   return {summary.final_cost, std::move(trace.trace)};
 }
 
-// First time a trace reaches cost <= target, or its last time if it never does.
-double timeToReach(const std::vector<std::pair<double, double>>& trace, double target,
-                   bool* reached) {
-  for (const auto& [ms, cost] : trace) {
-    if (cost <= target) {
+// First (CPU) time a trace reaches cost <= target, or its last time if it never does.
+double timeToReach(const std::vector<TracePoint>& trace, double target, bool* reached) {
+  for (const auto& p : trace) {
+    if (p.cost <= target) {
       *reached = true;
-      return ms;
+      return p.cpu_ms;
     }
   }
   *reached = false;
-  return trace.empty() ? 0.0 : trace.back().first;
+  return trace.empty() ? 0.0 : trace.back().cpu_ms;
 }
 
 double percentile(std::vector<double> v, double p) {
@@ -271,6 +280,8 @@ int main(int argc, char** argv) {
     // the same (start, forecast) problems without the warm start.
     struct Record {
       std::vector<double> ms, iterations, cost, ceres_ms, ceres_cost, our_ms_on_ceres_subset;
+      std::vector<double> cpu_ms, ours_ms_99, ceres_ms_99, cost_subset;
+      int ceres_reached_99 = 0, restarts = 0;
       int ceres_reached = 0, ceres_runs = 0, invalid = 0, iteration_cap = 0;
       double min_clearance = 1e9;
     } rec[2];  // 0 = cold, 1 = warm
@@ -292,9 +303,11 @@ int main(int argc, char** argv) {
           continue;
         }
         R.ms.push_back(r.solve_ms);
+        R.cpu_ms.push_back(r.solve_cpu_ms);
         R.iterations.push_back(r.iterations);
         R.cost.push_back(r.cost.total);
         R.iteration_cap += r.status == PlanStatus::IterationLimit;
+        R.restarts += r.restarted;
         R.min_clearance = std::min(R.min_clearance, r.min_clearance_m);
         if (k % opt.ceres_every == 0) {
           // Same problem, same initial guess. Both run to their own convergence; the common
@@ -308,8 +321,18 @@ int main(int argc, char** argv) {
           const double target = 1.01 * std::max(r.cost.total, c.final_cost);
           bool ours_reached = false, ceres_reached = false;
           const double ours_ms = timeToReach(r.cost_trace, target, &ours_reached);
+          // Stricter, for warm starts whose initial guess is already within 1%: the time to
+          // achieve 99% of the decrease from the initial cost to the worse final cost.
+          const double j0 = r.cost_trace.front().cost;
+          const double target99 =
+              std::max(r.cost.total, c.final_cost) + 0.01 * std::max(j0 - std::max(r.cost.total, c.final_cost), 0.0);
+          bool r99 = false, c99 = false;
+          R.ours_ms_99.push_back(timeToReach(r.cost_trace, target99, &r99));
+          R.ceres_ms_99.push_back(timeToReach(c.trace, target99, &c99));
+          R.ceres_reached_99 += c99;
           R.ceres_ms.push_back(timeToReach(c.trace, target, &ceres_reached));
           R.ceres_cost.push_back(c.final_cost);
+          R.cost_subset.push_back(r.cost.total);
           R.our_ms_on_ceres_subset.push_back(ours_ms);
           R.ceres_reached += ceres_reached;
           if (opt.verbose)
@@ -317,7 +340,7 @@ int main(int argc, char** argv) {
                       << " (init " << r.initial_cost.total << ", it " << r.iterations << ", evals "
                       << r.cost_evaluations << ", "
                       << (r.status == PlanStatus::Converged ? "conv" : "cap") << ") ceres "
-                      << c.final_cost << " after " << c.trace.back().first << " ms; terms sm " << r.cost.smooth
+                      << c.final_cost << " after " << c.trace.back().cpu_ms << " ms; terms sm " << r.cost.smooth
                       << " shot " << r.cost.shot << " obs " << r.cost.obstacle << " occ "
                       << r.cost.occlusion << "\n";
           ++R.ceres_runs;
@@ -342,7 +365,8 @@ int main(int argc, char** argv) {
                       {"warm", warm == 1},
                       {"plans", R.ms.size()},
                       {"invalid", R.invalid},
-                      {"plan_ms", stats(R.ms)},
+                      {"plan_ms", stats(R.cpu_ms)},
+                      {"plan_wall_ms", stats(R.ms)},
                       {"iterations", mean(R.iterations)},
                       {"iterations_max", R.iterations.empty() ? 0.0
                                                               : *std::max_element(R.iterations.begin(),
@@ -357,10 +381,21 @@ int main(int argc, char** argv) {
                       {"plan_ms_on_ceres_problems", ours},
                       {"speedup_vs_ceres", ours > 0 ? theirs / ours : 0.0},
                       {"ceres_final_cost", mean(R.ceres_cost)},
-                      {"final_cost_on_ceres_problems", mean(R.cost)},
+                      {"restarts", R.restarts},
+                      {"final_cost_on_ceres_problems", mean(R.cost_subset)},
+                      {"ceres_ms_99pct_decrease", percentile(R.ceres_ms_99, 0.5)},
+                      {"plan_ms_99pct_decrease", percentile(R.ours_ms_99, 0.5)},
+                      {"speedup_vs_ceres_99pct_decrease",
+                       percentile(R.ours_ms_99, 0.5) > 0
+                           ? percentile(R.ceres_ms_99, 0.5) / percentile(R.ours_ms_99, 0.5)
+                           : 0.0},
+                      {"ceres_reached_99pct_decrease", R.ceres_reached_99},
                       {"factorization_ms", factor_ms}});
-      std::cerr << "n=" << n << (warm ? " warm" : " cold") << " median "
-                << percentile(R.ms, 0.5) << " ms p95 " << percentile(R.ms, 0.95) << " it "
+      std::cerr << "n=" << n << (warm ? " warm" : " cold") << " cpu median "
+                << percentile(R.cpu_ms, 0.5) << " ms p95 " << percentile(R.cpu_ms, 0.95)
+                << " max " << *std::max_element(R.cpu_ms.begin(), R.cpu_ms.end())
+                << " (wall median " << percentile(R.ms, 0.5) << " p95 " << percentile(R.ms, 0.95)
+                << ") it "
                 << mean(R.iterations) << " ceres " << theirs << " ms (reached " << R.ceres_reached
                 << "/" << R.ceres_runs << ")\n";
     }
