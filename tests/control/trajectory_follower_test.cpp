@@ -1,9 +1,11 @@
 #include "cinepilot/control/trajectory_follower.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
 #include <stdexcept>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -366,6 +368,80 @@ TEST(FollowStatusNames, AllDistinct) {
   EXPECT_FALSE(isHold(FollowStatus::kTracking));
   EXPECT_FALSE(isHold(FollowStatus::kEndOfTrajectory));
   EXPECT_TRUE(isHold(FollowStatus::kHoldUnsafePath));
+}
+
+// Closed loop with a kinematic vehicle (velocity = feed-forward + gain * position error): the
+// follower's feed-forward makes it track a circle with a small error.
+TEST(FollowerClosedLoop, TracksCircleWithSmallError) {
+  const PrimitiveField field = openField();
+  constexpr double kRadius = 10, kOmega = 0.5, kGain = 2.0;  // 5 m/s along the circle
+  auto circle = [&](double tau) {
+    return Eigen::Vector3d(kRadius * std::cos(kOmega * tau), kRadius * std::sin(kOmega * tau), 6);
+  };
+  Trajectory traj;
+  traj.t0 = kT0;
+  traj.dt = kDt;
+  const int n = 60;
+  traj.waypoints.resize(n, 3);
+  traj.yaw.resize(n);
+  for (int i = 1; i <= n; ++i) {
+    traj.waypoints.row(i - 1) = circle(i * kDt).transpose();
+    traj.yaw[static_cast<std::size_t>(i - 1)] = wrapAngle(kOmega * i * kDt + M_PI);  // at centre
+  }
+  const Eigen::Vector3d q0 = circle(0);
+  TrajectoryFollower::Config config;
+  config.rate_hz = 50;
+  config.stale_timeout_s = 10;  // one long plan instead of a replanning planner
+  TrajectoryFollower follower(config);
+  Eigen::Vector3d p = q0 + Eigen::Vector3d(0.3, -0.2, 0.1);  // start a little off
+  double max_late_error = 0;
+  const double step = config.period_s();
+  for (double t = kT0; t < kT0 + 5.5; t += step) {
+    const auto r = follower.update(t, stateAt(p), &traj, &field, &q0);
+    ASSERT_EQ(r.status, FollowStatus::kTracking) << t;
+    p += step * (r.setpoint.velocity_W + kGain * (r.setpoint.position_W - p));
+    if (t > kT0 + 3.0) {
+      max_late_error = std::max(max_late_error, (p - circle(t + step - kT0)).norm());
+    }
+  }
+  // With the cubic feed-forward the error settles near a centimetre (12 mm measured); without
+  // feed-forward the lag would be speed / gain = 2.5 m.
+  EXPECT_LT(max_late_error, 0.02);
+  RecordProperty("max_late_error_mm", std::to_string(max_late_error * 1e3));
+}
+
+// Closed loop into a wall: the plan flies straight at a box; the gate stops the vehicle
+// outside the safety margin and it never touches the wall.
+TEST(FollowerClosedLoop, StopsBeforeWallOnCollisionCourse) {
+  PrimitiveField field;
+  field.add(Box{Eigen::Vector3d(10, -5, 0), Eigen::Vector3d(11, 5, 10)});
+  field.finalize();
+  const Eigen::Vector3d a(0, 0, 5), b(4, 0, 0);  // 4 m/s towards x = 10
+  const Trajectory traj = straightLine(a, b, 40);  // would end at x = 16, through the wall
+  TrajectoryFollower::Config config;
+  config.stale_timeout_s = 10;  // one long plan instead of a replanning planner
+  TrajectoryFollower follower(config);
+  const double step = follower.config().period_s();
+  Eigen::Vector3d p = a;
+  double min_clearance = 1e9;
+  FollowStatus last = FollowStatus::kTracking;
+  for (double t = kT0; t < kT0 + 3.9; t += step) {
+    const auto r = follower.update(t, stateAt(p), &traj, &field, &a);
+    last = r.status;
+    const Eigen::Vector3d v =
+        r.setpoint.hold ? Eigen::Vector3d::Zero()
+                        : Eigen::Vector3d(r.setpoint.velocity_W + 2.0 * (r.setpoint.position_W - p));
+    p += step * v;
+    min_clearance = std::min(min_clearance, field.distance(p));
+  }
+  // First the setpoint enters the margin (unsafe setpoint); once the plan's samples have
+  // passed through to the far side of the wall they are clear again, and the path check is
+  // what refuses them.
+  EXPECT_EQ(last, FollowStatus::kHoldUnsafePath);
+  EXPECT_GT(follower.stats().count(FollowStatus::kHoldUnsafeSetpoint), 0u);
+  EXPECT_GT(min_clearance, 0.5 * follower.config().safety_margin_m);
+  EXPECT_LT(p.x(), 10.0);
+  RecordProperty("min_clearance_m", std::to_string(min_clearance));
 }
 
 }  // namespace
