@@ -61,11 +61,15 @@ TEST(Snapshot, ConcurrentReadersOneWriter) {
   constexpr std::uint64_t kPublishes = 20'000;
   std::atomic<bool> done{false};
   std::atomic<std::uint64_t> inconsistent{0}, went_back{0}, reads{0};
+  std::atomic<int> started{0};
   auto reader = [&] {
     std::uint64_t last_version = 0, last_id = 0;
-    while (!done.load(std::memory_order_acquire)) {
+    bool first = true;
+    while (first || !done.load(std::memory_order_acquire)) {
       const auto r = s.read();
       reads.fetch_add(1, std::memory_order_relaxed);
+      if (first) started.fetch_add(1);
+      first = false;
       if (!r.value) continue;
       if (!consistent(*r.value)) inconsistent.fetch_add(1);
       if (r.version < last_version || r.value->id < last_id) went_back.fetch_add(1);
@@ -77,7 +81,12 @@ TEST(Snapshot, ConcurrentReadersOneWriter) {
   };
   std::vector<std::thread> readers;
   for (int i = 0; i < 3; ++i) readers.emplace_back(reader);
-  for (std::uint64_t i = 1; i <= kPublishes; ++i) s.publish(makeBlob(i));
+  // On a loaded machine the readers may start late; make sure they overlap the writer.
+  while (started.load() < 3) std::this_thread::yield();
+  for (std::uint64_t i = 1; i <= kPublishes; ++i) {
+    s.publish(makeBlob(i));
+    if (i % 1000 == 0) std::this_thread::yield();
+  }
   done.store(true, std::memory_order_release);
   for (auto& t : readers) t.join();
   EXPECT_EQ(inconsistent.load(), 0u);
