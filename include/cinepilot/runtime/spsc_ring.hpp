@@ -10,7 +10,7 @@
 ///   if (!scans.tryPush(std::move(s))) {}   while (auto scan = scans.tryPop()) process(*scan);
 ///
 ///   cinepilot::runtime::SpscRing<Frame, OverflowPolicy::kOverwriteOldest> frames(2);
-///   frames.pushOverwrite(std::move(f));  // never fails: drops the oldest frame when full
+///   frames.pushOverwrite(std::move(f));  // drops the oldest frame when full
 ///   if (auto f = frames.popLatest()) track(*f);  // consumer skips to the newest frame
 /// @endcode
 
@@ -38,12 +38,14 @@ enum class OverflowPolicy {
   /// where losing an element is a bug (commands, keyframes). The classic SPSC queue: every
   /// operation is wait-free.
   kReject,
-  /// Additionally offers `pushOverwrite`, which never fails: when the ring is full it drops the
-  /// OLDEST unread element to make room, so a slow consumer always finds the most recent data.
+  /// Additionally offers `pushOverwrite`: when the ring is full it drops the OLDEST unread
+  /// element to make room, so a slow consumer always finds the most recent data (the one rare
+  /// exception, PushResult::kDroppedNew, is described there).
   /// Use it for sensor streams where only the latest sample matters (camera frames, LiDAR
   /// scans, state estimates). The consumer claims elements with a compare-and-swap instead of a
-  /// plain store, so both sides stay lock-free (each operation finishes in a bounded number of
-  /// steps; nothing ever waits for the other thread).
+  /// plain store. The producer stays wait-free (at most one CAS per push); the consumer is
+  /// lock-free (its CAS only fails when the producer just dropped that element, and then it
+  /// retries on the next one). Neither side ever waits for the other.
   kOverwriteOldest,
 };
 
@@ -116,7 +118,7 @@ class SpscRing {
   }
 
   /// Stores `value`, dropping the oldest unread element if the ring is full. Producer thread
-  /// only; only with OverflowPolicy::kOverwriteOldest. Lock-free: at most two CAS attempts.
+  /// only; only with OverflowPolicy::kOverwriteOldest. Wait-free: at most one CAS.
   /// @return what happened (see PushResult); drops are also counted in `droppedCount()`.
   PushResult pushOverwrite(T&& value)
     requires(kPolicy == OverflowPolicy::kOverwriteOldest)
