@@ -1,7 +1,11 @@
 #include "cinepilot/mapping/distance_map.hpp"
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
+#include <utility>
 #include <string>
 
 namespace cinepilot::mapping {
@@ -13,9 +17,9 @@ DistanceMap::DistanceMap(const GridSpec& spec, double truncation)
     throw std::invalid_argument("truncation_m must be finite and > 0");
   }
   const double cells = truncation / spec.resolution;
-  if (cells > 255) {
-    throw std::invalid_argument("truncation_m must be at most 255 voxels (" +
-                                std::to_string(255 * spec.resolution) + " m at this resolution)");
+  if (cells > 127) {
+    throw std::invalid_argument("truncation_m must be at most 127 voxels (" +
+                                std::to_string(127 * spec.resolution) + " m at this resolution)");
   }
   max_sq_ = static_cast<std::uint32_t>(std::floor(cells * cells + 1e-9));
   nx_ = static_cast<std::size_t>(spec.size.x());
@@ -30,6 +34,9 @@ DistanceMap::DistanceMap(const GridSpec& spec, double truncation)
   for (std::size_t k = 0; k < nz_; ++k) z_off_[k] = std::uint32_t((k >> 3) * 512 * bx * by + ((k & 7) << 6));
   cells_.assign(512 * bx * by * bz, Cell{});
   buckets_.resize(max_sq_ + 1);
+  columns_x_ = bx;
+  columns_.resize(bx * by);
+  column_since_.assign(bx * by, 0);
 }
 
 std::size_t DistanceMap::memoryBytes() const {
@@ -47,8 +54,8 @@ void DistanceMap::checkSpec(const OccupancyGrid& grid) const {
 }
 
 double DistanceMap::unsignedDistanceAt(std::size_t cell) const {
-  const std::uint16_t s = cells_[cell].sq;
-  if (s == kInfSq) return truncation_m_;
+  const std::uint32_t s = sqOf(cells_[cell]);
+  if (s == 0xFFFFFFFFu) return truncation_m_;
   return std::min(truncation_m_, std::sqrt(double(s)) * spec_.resolution);
 }
 
@@ -64,9 +71,9 @@ double DistanceMap::distance(const Eigen::Vector3i& voxel) const {
 
 std::optional<Eigen::Vector3i> DistanceMap::nearestBorder(const Eigen::Vector3i& voxel) const {
   if (!spec_.contains(voxel)) return std::nullopt;
-  const std::uint32_t p = cells_[cellIndex(voxel)].nearest;
-  if (p == kNone) return std::nullopt;
-  return Eigen::Vector3i(int(p & 0x7FFu), int((p >> 11) & 0x7FFu), int(p >> 22));
+  const Cell& c = cells_[cellIndex(voxel)];
+  if (c.dx == kNoOffset) return std::nullopt;
+  return Eigen::Vector3i(voxel.x() + c.dx, voxel.y() + c.dy, voxel.z() + c.dz);
 }
 
 bool DistanceMap::isBorder(const Eigen::Vector3i& voxel) const {
@@ -125,20 +132,18 @@ void DistanceMap::recheck(const OccupancyGrid& grid, const Eigen::Vector3i& voxe
     cell.flags ^= kFree;
     ++stats_.sign_changes;
   }
-  const bool border = !free && grid.isBorderAtIndex(index);
+  const bool border = !free && grid.isBorderAt(index, voxel);
   if (border == bool(cell.flags & kBorder)) return;
   const std::uint32_t packed = pack(voxel.x(), voxel.y(), voxel.z());
   if (border) {
     cell.flags = static_cast<std::uint8_t>((cell.flags | kBorder | kQueued) & ~kRaise);
-    cell.nearest = packed;
-    cell.sq = 0;
+    cell.dx = cell.dy = cell.dz = 0;
     push(packed, 0);
     ++stats_.borders_added;
   } else {
     // Clear it; runRaise() clears every cell that pointed at it.
     cell.flags = static_cast<std::uint8_t>((cell.flags & ~(kBorder | kQueued)) | kRaise);
-    cell.nearest = kNone;
-    cell.sq = kInfSq;
+    cell.dx = kNoOffset;
     raise_stack_.push_back(packed);
     cleared_.push_back(packed);
     ++stats_.borders_removed;
@@ -188,14 +193,13 @@ void DistanceMap::runRaise() {
   while (!raise_stack_.empty()) {
     const std::uint32_t packed = raise_stack_.back();
     raise_stack_.pop_back();
-    forEachNeighbour(packed, [&](std::size_t n, int nxv, int nyv, int nzv) {
+    forEachNeighbour(packed, [&](std::size_t n, int vx, int vy, int vz) {
       Cell& c = cells_[n];
-      if (c.nearest == kNone || (c.flags & kRaise)) return;
-      if (cells_[indexOfPacked(c.nearest)].flags & kBorder) return;
-      c.nearest = kNone;
-      c.sq = kInfSq;
+      if (c.dx == kNoOffset || (c.flags & kRaise)) return;
+      if (cells_[cellIndex(vx + c.dx, vy + c.dy, vz + c.dz)].flags & kBorder) return;
+      c.dx = kNoOffset;
       c.flags = static_cast<std::uint8_t>((c.flags & ~kQueued) | kRaise);
-      const std::uint32_t np = pack(nxv, nyv, nzv);
+      const std::uint32_t np = pack(vx, vy, vz);
       raise_stack_.push_back(np);
       cleared_.push_back(np);
     });
@@ -204,25 +208,28 @@ void DistanceMap::runRaise() {
   // 2. Each cleared cell pulls the best valid candidate among its neighbours' nearest border
   //    voxels and enters the lower wavefront, which settles the rest.
   for (const std::uint32_t packed : cleared_) {
-    const std::size_t index = indexOfPacked(packed);
     const int x = int(packed & 0x7FFu), y = int((packed >> 11) & 0x7FFu), z = int(packed >> 22);
-    std::uint32_t best = max_sq_ + 1, best_obst = kNone;
-    forEachNeighbour(packed, [&](std::size_t n, int, int, int) {
-      const std::uint32_t obst = cells_[n].nearest;
-      if (obst == kNone) return;
-      const int dx = x - int(obst & 0x7FFu), dy = y - int((obst >> 11) & 0x7FFu),
-                dz = z - int(obst >> 22);
+    std::uint32_t best = max_sq_ + 1;
+    int bx = 0, by = 0, bz = 0;
+    forEachNeighbour(packed, [&](std::size_t n, int vx, int vy, int vz) {
+      const Cell& c = cells_[n];
+      if (c.dx == kNoOffset) return;
+      const int ox = vx + c.dx, oy = vy + c.dy, oz = vz + c.dz;
+      const int dx = ox - x, dy = oy - y, dz = oz - z;
       const std::uint32_t d = std::uint32_t(dx * dx + dy * dy + dz * dz);
-      if (d < best && (cells_[indexOfPacked(obst)].flags & kBorder)) {
+      if (d < best && (cells_[cellIndex(ox, oy, oz)].flags & kBorder)) {
         best = d;
-        best_obst = obst;
+        bx = dx;
+        by = dy;
+        bz = dz;
       }
     });
-    Cell& c = cells_[index];
+    Cell& c = cells_[cellIndex(x, y, z)];
     c.flags &= static_cast<std::uint8_t>(~kRaise);
-    if (best_obst != kNone && best < c.sq) {
-      c.sq = static_cast<std::uint16_t>(best);
-      c.nearest = best_obst;
+    if (best <= max_sq_ && best < sqOf(c)) {
+      c.dx = std::int8_t(bx);
+      c.dy = std::int8_t(by);
+      c.dz = std::int8_t(bz);
       c.flags |= kQueued;
       push(packed, best);
     }
@@ -231,19 +238,21 @@ void DistanceMap::runRaise() {
 }
 
 void DistanceMap::lower(std::uint32_t packed, std::size_t cell) {
-  const std::uint32_t obst = cells_[cell].nearest;
-  if (obst == kNone) return;
-  const int ox = int(obst & 0x7FFu), oy = int((obst >> 11) & 0x7FFu), oz = int(obst >> 22);
-  forEachNeighbour(packed, [&](std::size_t n, int nxv, int nyv, int nzv) {
+  const Cell& s = cells_[cell];
+  if (s.dx == kNoOffset) return;
+  const int ox = int(packed & 0x7FFu) + s.dx, oy = int((packed >> 11) & 0x7FFu) + s.dy,
+            oz = int(packed >> 22) + s.dz;
+  forEachNeighbour(packed, [&](std::size_t n, int vx, int vy, int vz) {
     Cell& c = cells_[n];
-    const int dx = nxv - ox, dy = nyv - oy, dz = nzv - oz;
+    const int dx = ox - vx, dy = oy - vy, dz = oz - vz;
     const std::uint32_t d = std::uint32_t(dx * dx + dy * dy + dz * dz);
-    if (d <= max_sq_ && d < c.sq) {
-      c.sq = static_cast<std::uint16_t>(d);
-      c.nearest = obst;
+    if (d <= max_sq_ && d < sqOf(c)) {
+      c.dx = std::int8_t(dx);
+      c.dy = std::int8_t(dy);
+      c.dz = std::int8_t(dz);
       c.flags |= kQueued;
       ++stats_.cells_improved;
-      push(pack(nxv, nyv, nzv), d);
+      push(pack(vx, vy, vz), d);
     }
   });
 }
@@ -260,7 +269,7 @@ void DistanceMap::processQueue() {
     const std::size_t index = indexOfPacked(packed);
     Cell& cell = cells_[index];
     // Stale entries (the cell was lowered again, or already spread at this key) are skipped.
-    if ((cell.flags & kQueued) && cell.sq == key) {
+    if ((cell.flags & kQueued) && sqOf(cell) == key) {
       cell.flags &= static_cast<std::uint8_t>(~kQueued);
       ++stats_.cells_lowered;
       lower(packed, index);
@@ -269,26 +278,125 @@ void DistanceMap::processQueue() {
   queue_min_ = 0;
 }
 
-void DistanceMap::update(const OccupancyGrid& grid, const VoxelChanges& changes) {
-  checkSpec(grid);
-  stats_ = UpdateStats{};
-  for (const auto& v : changes.became_free) recheck(grid, v);
-  for (const auto& v : changes.became_border) recheck(grid, v);
-  for (const auto& v : changes.stopped_border) recheck(grid, v);
+template <class F>
+void DistanceMap::forEachCandidate(const VoxelChanges& changes, F&& f) const {
+  for (const auto& v : changes.became_free) f(v);
+  for (const auto& v : changes.became_border) f(v);
+  for (const auto& v : changes.stopped_border) f(v);
   for (const auto& v : changes.left_free) {
-    recheck(grid, v);
+    f(v);
     for (int a = 0; a < 3; ++a) {
       for (int s = -1; s <= 1; s += 2) {
         Eigen::Vector3i n = v;
         n[a] += s;
-        recheck(grid, n);
+        f(n);
       }
     }
   }
+}
+
+void DistanceMap::update(const OccupancyGrid& grid, const VoxelChanges& changes) {
+  checkSpec(grid);
+  stats_ = UpdateStats{};
+  ++update_count_;
+  for (std::size_t c = 0; c < columns_.size(); ++c) {
+    if (!columns_[c].empty()) applyColumn(grid, c);
+  }
+  forEachCandidate(changes, [&](const Eigen::Vector3i& v) { recheck(grid, v); });
   const bool changed = stats_.borders_added + stats_.borders_removed + stats_.sign_changes > 0;
   runRaise();
   processQueue();
   if (changed) ++version_;
+}
+
+void DistanceMap::addPending(const Eigen::Vector3i& v) {
+  if (!spec_.contains(v)) return;
+  Cell& cell = cells_[cellIndex(v)];
+  if (cell.flags & kPending) return;
+  cell.flags |= kPending;
+  const std::size_t c = std::size_t(v.x() >> 3) + columns_x_ * std::size_t(v.y() >> 3);
+  if (columns_[c].empty()) column_since_[c] = update_count_;
+  columns_[c].push_back(pack(v.x(), v.y(), v.z()));
+  ++pending_voxels_;
+}
+
+void DistanceMap::applyColumn(const OccupancyGrid& grid, std::size_t column) {
+  for (const std::uint32_t p : columns_[column]) {
+    const Eigen::Vector3i v(int(p & 0x7FFu), int((p >> 11) & 0x7FFu), int(p >> 22));
+    cells_[cellIndex(v)].flags &= static_cast<std::uint8_t>(~kPending);
+    recheck(grid, v);
+  }
+  pending_voxels_ -= columns_[column].size();
+  columns_[column].clear();
+}
+
+double DistanceMap::columnDistance(std::size_t column, const Eigen::Vector3d& focus_W) const {
+  const double cx = double(column % columns_x_) * 8, cy = double(column / columns_x_) * 8;
+  const Eigen::Vector3d u = (focus_W - spec_.origin) / spec_.resolution;
+  const double dx = std::max({cx - u.x(), 0.0, u.x() - (cx + 8)});
+  const double dy = std::max({cy - u.y(), 0.0, u.y() - (cy + 8)});
+  return std::hypot(dx, dy) * spec_.resolution;
+}
+
+void DistanceMap::updateBudgeted(const OccupancyGrid& grid, const VoxelChanges& changes,
+                                 const Eigen::Vector3d& focus_W, double budget_ms,
+                                 double exact_radius_m) {
+  if (!focus_W.allFinite() || !std::isfinite(exact_radius_m)) {
+    update(grid, changes);  // no usable focus: everything, exactly
+    return;
+  }
+  checkSpec(grid);
+  const auto t0 = std::chrono::steady_clock::now();
+  stats_ = UpdateStats{};
+  ++update_count_;
+  last_focus_ = focus_W;
+  forEachCandidate(changes, [&](const Eigen::Vector3i& v) { addPending(v); });
+  // Mandatory: every column that can influence a voxel within exact_radius_m.
+  const double mandatory_m = exact_radius_m + 2 * truncation_m_;
+  std::vector<std::pair<double, std::size_t>> optional;
+  for (std::size_t c = 0; c < columns_.size(); ++c) {
+    if (columns_[c].empty()) continue;
+    const double d = columnDistance(c, focus_W);
+    if (d <= mandatory_m) {
+      applyColumn(grid, c);
+    } else {
+      optional.emplace_back(d, c);
+    }
+  }
+  runRaise();
+  processQueue();
+  // The rest, oldest first (nearest first among equally old), while the budget lasts. Old
+  // columns have coalesced several scans of changes, so serving them first both bounds the
+  // staleness and does the least work per change.
+  for (auto& [d, c] : optional) d -= 1e6 * double(update_count_ - column_since_[c]);
+  std::sort(optional.begin(), optional.end());
+  const auto elapsed = [&] {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  };
+  // At least a third of the budget goes to the far backlog even when the mandatory part used
+  // it all, so that the backlog keeps draining.
+  const double far_until_ms = std::max(budget_ms, elapsed() + budget_ms / 3);
+  for (const auto& [d, c] : optional) {
+    if (elapsed() >= far_until_ms) break;
+    applyColumn(grid, c);
+    runRaise();
+    processQueue();
+  }
+  stats_.deferred = pending_voxels_;
+  if (stats_.borders_added + stats_.borders_removed + stats_.sign_changes > 0) ++version_;
+}
+
+DistanceMap::Pending DistanceMap::pending() const {
+  Pending p;
+  p.voxels = pending_voxels_;
+  p.nearest_m = std::numeric_limits<double>::infinity();
+  for (std::size_t c = 0; c < columns_.size(); ++c) {
+    if (columns_[c].empty()) continue;
+    ++p.columns;
+    p.oldest_age = std::max(p.oldest_age, update_count_ - column_since_[c]);
+    p.nearest_m = std::min(p.nearest_m, columnDistance(c, last_focus_));
+  }
+  return p;
 }
 
 void DistanceMap::reset(const OccupancyGrid& grid) {
@@ -299,6 +407,8 @@ void DistanceMap::reset(const OccupancyGrid& grid) {
   queue_min_ = 0;
   raise_stack_.clear();
   cleared_.clear();
+  for (auto& c : columns_) c.clear();
+  pending_voxels_ = 0;
   std::fill(cells_.begin(), cells_.end(), Cell{});
   for (std::size_t k = 0; k < nz_; ++k)
     for (std::size_t j = 0; j < ny_; ++j)
@@ -310,10 +420,9 @@ void DistanceMap::reset(const OccupancyGrid& grid) {
           ++stats_.sign_changes;
         } else if (grid.isBorderAtIndex(index)) {
           c.flags = kBorder | kQueued;
-          c.nearest = pack(int(i), int(j), int(k));
-          c.sq = 0;
+          c.dx = c.dy = c.dz = 0;
           ++stats_.borders_added;
-          push(c.nearest, 0);
+          push(pack(int(i), int(j), int(k)), 0);
         }
       }
   processQueue();

@@ -20,8 +20,8 @@ std::string MappingConfig::validate() const {
   if (!std::isfinite(truncation_m) || truncation_m <= 0) {
     return "mapping.truncation_m must be finite and > 0";
   }
-  if (truncation_m / grid.resolution > 255) {
-    return "mapping.truncation_m must be at most 255 voxels (grid.resolution * 255)";
+  if (truncation_m / grid.resolution > 127) {
+    return "mapping.truncation_m must be at most 127 voxels (grid.resolution * 127)";
   }
   if (!lidar_xyz_m.allFinite()) return "mapping.lidar_mount.xyz must be finite";
   if (!lidar_rpy_rad.allFinite()) return "mapping.lidar_mount.rpy_deg must be finite";

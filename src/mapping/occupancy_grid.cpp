@@ -131,6 +131,11 @@ void OccupancyGrid::setValue(const Eigen::Vector3i& voxel, std::uint8_t value,
 inline void OccupancyGrid::updateVoxel(std::size_t index, int i, int j, int k, bool hit,
                                        VoxelChanges& changes) {
   const std::uint8_t old = values_[index];
+  if (!hit && old <= config_.free_threshold) {
+    // Free stays free under a free update (the common case): no state change to report.
+    values_[index] = old > config_.l_free ? std::uint8_t(old - config_.l_free) : std::uint8_t(0);
+    return;
+  }
   std::uint8_t nv;
   if (hit) {
     nv = static_cast<std::uint8_t>(std::min(255, int(old) + int(config_.l_occ)));
@@ -231,19 +236,23 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
   int i = v0.x(), j = v0.y(), k = v0.z();
   std::size_t index = spec_.indexUnchecked(v0);
   changes.voxels_traversed += static_cast<std::size_t>(n_steps) + 1;
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    if (remaining[a] == 0) t_max[a] = kInf;  // exhausted axes are never chosen
+  }
+  const std::uint8_t free_threshold = config_.free_threshold;
+  const std::uint8_t l_free = config_.l_free;
   for (int s = 0; s < n_steps; ++s) {
-    updateVoxel(index, i, j, k, false, changes);
-    int a;
-    if (remaining[0] > 0 && (remaining[1] == 0 || t_max[0] <= t_max[1]) &&
-        (remaining[2] == 0 || t_max[0] <= t_max[2])) {
-      a = 0;
-    } else if (remaining[1] > 0 && (remaining[2] == 0 || t_max[1] <= t_max[2])) {
-      a = 1;
+    const std::uint8_t v = values_[index];
+    if (v <= free_threshold) {
+      // Free stays free under a free update (the common case): nothing to report.
+      values_[index] = v > l_free ? std::uint8_t(v - l_free) : std::uint8_t(0);
     } else {
-      a = 2;
+      updateVoxel(index, i, j, k, false, changes);
     }
-    --remaining[a];
-    t_max[a] += t_delta[a];
+    const int a = t_max[0] <= t_max[1] ? (t_max[0] <= t_max[2] ? 0 : 2)
+                                       : (t_max[1] <= t_max[2] ? 1 : 2);
+    t_max[a] = --remaining[a] == 0 ? kInf : t_max[a] + t_delta[a];
     index = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(index) + step[a] * stride[a]);
     if (a == 0) {
       i += step[0];

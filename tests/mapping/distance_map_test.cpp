@@ -114,7 +114,7 @@ TEST(DistanceMap, StartsAtMinusTruncation) {
   EXPECT_EQ(map.version(), 0u);
   EXPECT_THROW(cm::DistanceMap(spec24(), 0.0), std::invalid_argument);
   EXPECT_THROW(cm::DistanceMap(spec24(), NAN), std::invalid_argument);
-  EXPECT_THROW(cm::DistanceMap(spec24(0.01), 5.0), std::invalid_argument);  // > 255 voxels
+  EXPECT_THROW(cm::DistanceMap(spec24(0.03), 5.0), std::invalid_argument);  // > 127 voxels
 }
 
 TEST(DistanceMap, WallExample) {
@@ -258,7 +258,7 @@ TEST(DistanceMap, VersionCopyAndSpecMismatch) {
   EXPECT_EQ(snapshot.version(), 1u);
   const V3i probe = *s.voxelAt({0.5, 5.5, 5.5});
   EXPECT_NE(snapshot.distance(probe), map.distance(probe));
-  EXPECT_GT(map.memoryBytes(), 7 * s.numVoxels() - 1);
+  EXPECT_GE(map.memoryBytes(), 4 * s.numVoxels());
 
   cm::GridSpec other = s;
   other.origin.x() += 1;
@@ -318,4 +318,53 @@ TEST(DistanceMap, InterpolateMatchesVoxelsAndGradientMatchesFiniteDifferences) {
   // Through the base-class interface.
   const cinepilot::SignedDistanceField& sdf = map;
   EXPECT_DOUBLE_EQ(sdf.distance(Eigen::Vector3d(1e9, 0, 0)), -2.5);
+}
+
+TEST(DistanceMap, BudgetedUpdateIsExactNearTheFocusAndCatchesUp) {
+  std::mt19937 rng(21);
+  cm::GridSpec s;
+  s.origin = Eigen::Vector3d(0, 0, 0);
+  s.resolution = 1.0;
+  s.size = V3i(64, 40, 12);
+  const double trunc = 2.0, exact_radius = 4.0;
+  cm::OccupancyGrid g(s);
+  cm::DistanceMap map(s, trunc);
+  cinepilot::PrimitiveField::Config cfg;
+  cfg.ground_z = 1.4;
+  cinepilot::PrimitiveField world(cfg);
+  std::uniform_real_distribution<double> ux(0, 64), uy(0, 40), uz(1, 11);
+  for (int i = 0; i < 40; ++i) world.add(cinepilot::Sphere{Eigen::Vector3d(ux(rng), uy(rng), uz(rng)), 1.5});
+  world.finalize();
+  bool saw_pending = false;
+  for (int step = 0; step < 12; ++step) {
+    // The focus moves along x; rays reach the far end of the grid.
+    const Eigen::Vector3d focus(4.3 + 3 * step, 20.2, 6.1);
+    if (world.distance(focus) < 0.5) continue;
+    cm::VoxelChanges c;
+    scan(world, focus, 400, 80, rng, g, c);
+    map.updateBudgeted(g, c, focus, /*budget_ms=*/0.0, exact_radius);
+    const cm::DistanceMap::Pending p = map.pending();
+    saw_pending = saw_pending || p.voxels > 0;
+    if (p.voxels > 0) {
+      EXPECT_GT(p.nearest_m, exact_radius + 2 * trunc - 8.0 * std::sqrt(2.0));
+    }
+    // Every voxel within exact_radius of the focus equals the brute force.
+    const std::vector<double> ref = bruteForce(g, trunc);
+    for (std::size_t n = 0; n < ref.size(); ++n) {
+      const V3i v = s.voxelOfIndex(n);
+      if ((s.centre(v) - focus).norm() > exact_radius) continue;
+      ASSERT_LE(std::abs(map.distance(v) - ref[n]), 0.5 + 1e-9) << "step " << step;
+    }
+  }
+  EXPECT_TRUE(saw_pending);  // the test exercises deferral
+  // A plain update drains everything: the whole map is exact again.
+  map.update(g, cm::VoxelChanges{});
+  EXPECT_EQ(map.pending().voxels, 0u);
+  EXPECT_LE(compare(map, g, trunc).max_err, 0.5 + 1e-9);
+  // A generous budget also drains everything.
+  cm::VoxelChanges c;
+  scan(world, Eigen::Vector3d(60.2, 20.3, 6.4), 400, 80, rng, g, c);
+  map.updateBudgeted(g, c, Eigen::Vector3d(2.1, 2.2, 6.0), 1e6, exact_radius);
+  EXPECT_EQ(map.pending().voxels, 0u);
+  EXPECT_LE(compare(map, g, trunc).max_err, 0.5 + 1e-9);
 }

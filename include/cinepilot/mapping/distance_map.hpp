@@ -23,22 +23,22 @@ namespace cinepilot::mapping {
 /// distances to a real border voxel: never below the exact value, and at most a small fraction
 /// of a voxel above it (tests check <= 0.5 voxel against brute force after every update).
 ///
-/// Memory: 8 bytes per voxel (nearest border voxel 4, squared distance 2, flags 1, spare 1),
-/// i.e. 50 MB at the default 250 x 250 x 100, plus the wavefront queues (transient).
+/// Memory: 4 bytes per voxel (offset to the nearest border voxel 3, flags 1), i.e. 27 MB at
+/// the default 250 x 250 x 100 (padded to 8x8x8 bricks), plus the wavefront queues.
 ///
 /// Thread safety: `update` / `reset` write; every other method is const and safe to call from
 /// several threads while no writer runs. The planner can poll `version()` to see that the map
-/// changed and take a copy (the copy constructor copies the dense array: 50 MB, on the order
-/// of 10-20 ms at the default size) to plan on a stable snapshot.
+/// changed and take a copy (the copy constructor copies the dense array: 27 MB, a few ms at
+/// the default size) to plan on a stable snapshot.
 class DistanceMap : public SignedDistanceField {
  public:
   /// Map over `spec` with everything unknown (every voxel reads `-truncation`), matching a
   /// freshly constructed OccupancyGrid.
-  /// @param truncation [m] > 0 and at most 255 voxels; distances beyond read +-truncation.
+  /// @param truncation [m] > 0 and at most 127 voxels; distances beyond read +-truncation.
   /// @throws std::invalid_argument for an invalid spec or truncation.
   DistanceMap(const GridSpec& spec, double truncation);
 
-  DistanceMap(const DistanceMap&) = default;             ///< deep copy (8 bytes per voxel)
+  DistanceMap(const DistanceMap&) = default;             ///< deep copy (4 bytes per voxel)
   DistanceMap& operator=(const DistanceMap&) = default;
   DistanceMap(DistanceMap&&) noexcept = default;
   DistanceMap& operator=(DistanceMap&&) noexcept = default;
@@ -49,7 +49,32 @@ class DistanceMap : public SignedDistanceField {
   /// `left_free` voxels), then runs the wavefronts. `changes` must cover every state change
   /// since the previous update (accumulate several scans into one VoxelChanges if needed).
   /// @throws std::invalid_argument if `grid.spec()` differs from this map's spec.
+  /// Also drains everything left pending by `updateBudgeted`, so afterwards the whole map
+  /// equals the definition.
   void update(const OccupancyGrid& grid, const VoxelChanges& changes);
+
+  /// Time-budgeted update ("just in time"): the changes near `focus_W` (the vehicle) are
+  /// always applied in full, so every voxel within `exact_radius_m` of `focus_W` equals the
+  /// definition when this returns; changes farther away are applied (oldest column first)
+  /// until `budget_ms` has elapsed and the rest stay pending for later calls (`pending()`).
+  /// Exactness near the focus holds because a voxel's distance depends only on the border
+  /// status of voxels within `truncation` of it: all changes within exact_radius_m +
+  /// 2 * truncation (in xy, per 8-voxel column) are mandatory.
+  /// @throws std::invalid_argument if `grid.spec()` differs from this map's spec.
+  void updateBudgeted(const OccupancyGrid& grid, const VoxelChanges& changes,
+                      const Eigen::Vector3d& focus_W, double budget_ms,
+                      double exact_radius_m = 30.0);
+
+  /// Work left by `updateBudgeted`. Beyond the mandatory part each call spends at least a
+  /// third of `budget_ms` on the backlog (nearest columns first), so it keeps draining.
+  struct Pending {
+    std::size_t voxels = 0;         ///< changed voxels not yet applied
+    std::size_t columns = 0;        ///< 8 x 8 voxel columns holding them
+    std::uint64_t oldest_age = 0;   ///< updates since the oldest pending change arrived
+    double nearest_m = 0;           ///< xy distance from the last focus to the nearest pending
+                                    ///< column (infinity when nothing is pending)
+  };
+  Pending pending() const;
 
   /// Recomputes everything from `grid` (for a map attached to a grid that already holds data,
   /// or after changes were lost). Cost: a full wavefront, O(voxels near the border).
@@ -85,6 +110,7 @@ class DistanceMap : public SignedDistanceField {
     std::size_t cells_raised = 0;     ///< cells cleared because their border voxel went away
     std::size_t cells_lowered = 0;    ///< pops that spread a lower
     std::size_t cells_improved = 0;   ///< distance decreases written
+    std::size_t deferred = 0;         ///< changed voxels left pending (updateBudgeted)
   };
   const UpdateStats& lastUpdateStats() const { return stats_; }
 
@@ -94,18 +120,22 @@ class DistanceMap : public SignedDistanceField {
   std::size_t memoryBytes() const;
 
  private:
-  static constexpr std::uint32_t kNone = 0xFFFFFFFFu;
-  static constexpr std::uint16_t kInfSq = 0xFFFFu;
   /// kQueued: a lower entry with key == sq_ is pending (suppresses duplicate entries).
-  static constexpr std::uint8_t kFree = 1, kBorder = 2, kRaise = 4, kQueued = 8;
+  /// kPending: the voxel waits in a column list (updateBudgeted).
+  static constexpr std::uint8_t kFree = 1, kBorder = 2, kRaise = 4, kQueued = 8, kPending = 16;
 
-  /// One voxel of the map: 8 bytes, so a neighbourhood scan touches one array.
+  /// One voxel of the map, 4 bytes: the offset (in voxels) to its nearest border voxel
+  /// (dx == kNoOffset: none within the truncation) and flags. The squared distance is
+  /// dx^2 + dy^2 + dz^2.
   struct Cell {
-    std::uint32_t nearest = kNone;  ///< packed (i, j, k) of the nearest border voxel, or kNone
-    std::uint16_t sq = kInfSq;      ///< squared distance to it [voxels^2], or kInfSq
-    std::uint8_t flags = 0;         ///< kFree | kBorder | kRaise | kQueued
-    std::uint8_t spare = 0;
+    std::int8_t dx = kNoOffset, dy = 0, dz = 0;
+    std::uint8_t flags = 0;  ///< kFree | kBorder | kRaise | kQueued
   };
+  static constexpr std::int8_t kNoOffset = -128;
+  static std::uint32_t sqOf(const Cell& c) {
+    return c.dx == kNoOffset ? 0xFFFFFFFFu
+                             : std::uint32_t(int(c.dx) * c.dx + int(c.dy) * c.dy + int(c.dz) * c.dz);
+  }
 
   std::uint32_t pack(int i, int j, int k) const {
     return static_cast<std::uint32_t>(i) | (static_cast<std::uint32_t>(j) << 11) |
@@ -126,6 +156,11 @@ class DistanceMap : public SignedDistanceField {
   double signedDistanceAt(std::size_t cell) const;
   void checkSpec(const OccupancyGrid& grid) const;
   void recheck(const OccupancyGrid& grid, const Eigen::Vector3i& voxel);
+  template <class F>
+  void forEachCandidate(const VoxelChanges& changes, F&& f) const;
+  void addPending(const Eigen::Vector3i& voxel);
+  void applyColumn(const OccupancyGrid& grid, std::size_t column);
+  double columnDistance(std::size_t column, const Eigen::Vector3d& focus_W) const;
   void push(std::uint32_t packed, std::uint32_t key);
   void runRaise();
   void processQueue();
@@ -140,6 +175,11 @@ class DistanceMap : public SignedDistanceField {
   std::vector<std::vector<std::uint32_t>> buckets_;  ///< lower queue by squared distance
   std::vector<std::uint32_t> raise_stack_;           ///< cleared cells still to spread
   std::vector<std::uint32_t> cleared_;               ///< every cell cleared in this update
+  std::vector<std::vector<std::uint32_t>> columns_;  ///< pending changed voxels per column
+  std::vector<std::uint64_t> column_since_;          ///< update count when a column filled
+  std::size_t columns_x_ = 0, pending_voxels_ = 0;
+  std::uint64_t update_count_ = 0;
+  Eigen::Vector3d last_focus_ = Eigen::Vector3d::Zero();
   std::uint32_t queue_min_ = 0;
   std::size_t queue_size_ = 0;
   std::uint64_t version_ = 0;

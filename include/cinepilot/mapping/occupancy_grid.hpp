@@ -189,6 +189,20 @@ class OccupancyGrid {
   /// Unchecked fast paths on linear indices. @pre index < spec().numVoxels().
   VoxelState stateAtIndex(std::size_t index) const { return stateOfValue(values_[index]); }
   bool isBorderAtIndex(std::size_t index) const;
+  /// Same as isBorderAtIndex when the caller already knows the voxel of `index`.
+  /// @pre index == spec().indexUnchecked(voxel).
+  bool isBorderAt(std::size_t index, const Eigen::Vector3i& voxel) const {
+    const std::uint8_t v = values_[index];
+    if (v >= config_.occupied_threshold) return true;
+    if (v <= config_.free_threshold) return false;
+    const std::uint8_t f = config_.free_threshold;
+    return (voxel.x() > 0 && values_[index - 1] <= f) ||
+           (voxel.x() + 1 < spec_.size.x() && values_[index + 1] <= f) ||
+           (voxel.y() > 0 && values_[index - std::size_t(stride_y_)] <= f) ||
+           (voxel.y() + 1 < spec_.size.y() && values_[index + std::size_t(stride_y_)] <= f) ||
+           (voxel.z() > 0 && values_[index - std::size_t(stride_z_)] <= f) ||
+           (voxel.z() + 1 < spec_.size.z() && values_[index + std::size_t(stride_z_)] <= f);
+  }
   bool isFreeAtIndex(std::size_t index) const {
     return values_[index] <= config_.free_threshold;
   }

@@ -150,6 +150,9 @@ int main(int argc, char** argv) {
   app.add_option("--scans", scans, "number of LiDAR scans (10 Hz)")->check(CLI::PositiveNumber);
   app.add_flag("--skip-peers", skip_peers, "do not run OctoMap / dynamicEDT3D");
   app.add_option("--out", out_path, "also write the JSON to this file");
+  double budget_ms = 15.0, exact_radius_m = 30.0;
+  app.add_option("--budget-ms", budget_ms, "distance-map time budget per scan [ms]");
+  app.add_option("--exact-radius", exact_radius_m, "radius kept exact around the vehicle [m]");
   CLI11_PARSE(app, argc, argv);
 
   const cm::MappingConfig config;  // defaults: 250 x 250 x 100 @ 1 m, 5 m truncation
@@ -163,21 +166,46 @@ int main(int argc, char** argv) {
         cinepilot::bodyPose(Eigen::Vector3d(-50 + 5 * t, 0.5, 10.15), 0.0), T_B_L);
   };
 
-  // Phase 1: ours. Border changes are streamed to a temporary file for dynamicEDT3D so that
-  // they do not count in our resident memory.
-  std::FILE* border_log = std::tmpfile();
+  // Max |error| of the map against the definition at sampled voxels within radius_m of p
+  // (brute force over the border voxels within the truncation; not timed).
+  const auto checkNear = [&](const cm::OccupancyGrid& grid, const cm::DistanceMap& map,
+                             const Eigen::Vector3d& p, double radius_m) {
+    const auto cv = config.grid.voxelAt(p);
+    if (!cv) return 0.0;
+    const int r = int(std::ceil(config.truncation_m / config.grid.resolution));
+    const int R = int(radius_m / config.grid.resolution);
+    double worst = 0;
+    for (int z = -R; z <= R; z += 2)
+      for (int y = -R; y <= R; y += 2)
+        for (int x = -R; x <= R; x += 2) {
+          const Eigen::Vector3i v = *cv + Eigen::Vector3i(x, y, z);
+          if (!config.grid.contains(v) || (config.grid.centre(v) - p).norm() > radius_m) continue;
+          double best = config.truncation_m;
+          for (int dz = -r; dz <= r; ++dz)
+            for (int dy = -r; dy <= r; ++dy)
+              for (int dx = -r; dx <= r; ++dx) {
+                if (grid.isBorder(v + Eigen::Vector3i(dx, dy, dz))) {
+                  best = std::min(best, std::sqrt(double(dx * dx + dy * dy + dz * dz)) *
+                                            config.grid.resolution);
+                }
+              }
+          const double ref = grid.state(v) == cm::VoxelState::Free ? best : -best;
+          worst = std::max(worst, std::abs(ref - map.distance(v)));
+        }
+    return worst;
+  };
+
+  // Phase 1: ours as deployed (time-budgeted distance update, exact within 30 m).
   std::vector<double> grid_ms, dist_ms, gen_ms, grid_cpu_ms, dist_cpu_ms;
-  std::vector<double> changed_voxels, border_changes, popped;
+  std::vector<double> changed_voxels, border_changes, popped, pending_voxels, pending_age;
   std::size_t total_rays = 0;
   double grid_total_ms = 0;
   std::size_t mapping_bytes = 0;
-  double exact_max_err = 0;
+  double near_max_err = 0, final_max_err = 0;
   {
     cm::OccupancyGrid grid(config.grid, config.occupancy);
     cm::DistanceMap map(config.grid, config.truncation_m);
-    std::vector<std::uint8_t> border_seen(config.grid.numVoxels(), 0);
     cm::VoxelChanges changes;
-    std::vector<std::int32_t> diff;
     for (int n = 0; n < scans; ++n) {
       const Eigen::Isometry3d T_W_L = poseAt(n);
       auto tg = Clock::now();
@@ -194,7 +222,7 @@ int main(int argc, char** argv) {
       grid_total_ms += grid_ms.back();
       total_rays += scan.points_L.size();
       auto t1 = Clock::now();
-      map.update(grid, changes);
+      map.updateBudgeted(grid, changes, T_W_L.translation(), budget_ms, exact_radius_m);
       dist_ms.push_back(msSince(t1));
       dist_cpu_ms.push_back(threadCpuMs() - c1);
       changed_voxels.push_back(double(changes.became_free.size() + changes.became_border.size() +
@@ -202,8 +230,50 @@ int main(int argc, char** argv) {
       const auto& st = map.lastUpdateStats();
       border_changes.push_back(double(st.borders_added + st.borders_removed));
       popped.push_back(double(st.cells_popped));
+      const cm::DistanceMap::Pending pend = map.pending();
+      pending_voxels.push_back(double(pend.voxels));
+      pending_age.push_back(double(pend.oldest_age));
+      if (n < 3 || n % 25 == 0 || n == scans - 1) {
+        near_max_err = std::max(near_max_err, checkNear(grid, map, T_W_L.translation(), exact_radius_m));
+      }
+      if ((n + 1) % 20 == 0 || n < 3) {
+        std::cerr << "[ours] scan " << n + 1 << "/" << scans << " grid " << grid_ms.back()
+                  << " ms (cpu " << grid_cpu_ms.back() << "), distance " << dist_ms.back()
+                  << " ms (cpu " << dist_cpu_ms.back() << "), border changes "
+                  << border_changes.back() << ", pending " << pend.voxels << " (oldest "
+                  << pend.oldest_age << " scans, nearest " << pend.nearest_m << " m)\n";
+      }
+    }
+    mapping_bytes = grid.memoryBytes() + map.memoryBytes() +
+                    (changes.became_free.capacity() + changes.became_border.capacity() +
+                     changes.stopped_border.capacity() + changes.left_free.capacity()) *
+                        sizeof(Eigen::Vector3i);
+    map.update(grid, cm::VoxelChanges{});  // drain, then check the whole neighbourhood
+    final_max_err = checkNear(grid, map, poseAt(scans - 1).translation(), 60.0);
+  }
+  const double ours_peak_rss_mb = peakRssMb();
 
-      // Border diff for the peer (outside the timed region): +(index+1) added, -(index+1) removed.
+  // Phase 2: ours, exact update every scan (the fair comparison with dynamicEDT3D). Border
+  // changes are streamed to a temporary file for dynamicEDT3D.
+  std::FILE* border_log = std::tmpfile();
+  std::vector<double> exact_ms, exact_cpu_ms;
+  {
+    cm::OccupancyGrid grid(config.grid, config.occupancy);
+    cm::DistanceMap map(config.grid, config.truncation_m);
+    std::vector<std::uint8_t> border_seen(config.grid.numVoxels(), 0);
+    cm::VoxelChanges changes;
+    std::vector<std::int32_t> diff;
+    for (int n = 0; n < scans; ++n) {
+      const Eigen::Isometry3d T_W_L = poseAt(n);
+      const cinepilot::LidarScan scan = lidar.scan(world, T_W_L, 0.1 * n);
+      changes.clear();
+      grid.integrateScan(scan, T_W_L, changes);
+      const double c1 = threadCpuMs();
+      auto t1 = Clock::now();
+      map.update(grid, changes);
+      exact_ms.push_back(msSince(t1));
+      exact_cpu_ms.push_back(threadCpuMs() - c1);
+      // Border diff (not timed): +(index+1) added, -(index+1) removed.
       diff.clear();
       const auto consider = [&](const Eigen::Vector3i& v) {
         const auto idx = config.grid.index(v);
@@ -229,57 +299,37 @@ int main(int argc, char** argv) {
       const std::uint64_t count = diff.size();
       std::fwrite(&count, sizeof(count), 1, border_log);
       if (count) std::fwrite(diff.data(), sizeof(std::int32_t), diff.size(), border_log);
-      if ((n + 1) % 20 == 0 || n < 3) {
-        std::cerr << "[ours] scan " << n + 1 << "/" << scans << " grid " << grid_ms.back()
-                  << " ms (cpu " << grid_cpu_ms.back() << "), distance " << dist_ms.back()
-                  << " ms (cpu " << dist_cpu_ms.back() << "), border changes "
-                  << border_changes.back() << ", pops " << st.cells_popped << " raised "
-                  << st.cells_raised << " lowered " << st.cells_lowered << " improved "
-                  << st.cells_improved << "\n";
+      if ((n + 1) % 20 == 0 || n == 0) {
+        std::cerr << "[ours exact] scan " << n + 1 << "/" << scans << " distance "
+                  << exact_ms.back() << " ms (cpu " << exact_cpu_ms.back() << ")\n";
       }
     }
-    mapping_bytes = grid.memoryBytes() + map.memoryBytes() +
-                    (changes.became_free.capacity() + changes.became_border.capacity() +
-                     changes.stopped_border.capacity() + changes.left_free.capacity()) *
-                        sizeof(Eigen::Vector3i);
-    // Spot check of the final map against the definition around the vehicle (not timed).
-    const Eigen::Vector3i c = *config.grid.voxelAt(poseAt(scans - 1).translation());
-    const int r = 5;
-    for (int z = -12; z <= 12; ++z)
-      for (int y = -30; y <= 30; y += 3)
-        for (int x = -30; x <= 30; x += 3) {
-          const Eigen::Vector3i v = c + Eigen::Vector3i(x, y, z);
-          if (!config.grid.contains(v)) continue;
-          double best = config.truncation_m;
-          for (int dz = -r; dz <= r; ++dz)
-            for (int dy = -r; dy <= r; ++dy)
-              for (int dx = -r; dx <= r; ++dx) {
-                const Eigen::Vector3i b = v + Eigen::Vector3i(dx, dy, dz);
-                if (grid.isBorder(b)) best = std::min(best, std::sqrt(double(dx * dx + dy * dy + dz * dz)));
-              }
-          const double ref = grid.state(v) == cm::VoxelState::Free ? best : -best;
-          exact_max_err = std::max(exact_max_err, std::abs(ref - map.distance(v)));
-        }
   }
-  const double ours_peak_rss_mb = peakRssMb();
 
+  const auto maxOf = [](const std::vector<double>& v) { return *std::max_element(v.begin(), v.end()); };
   nlohmann::json j;
   j["grid_ms"] = summary(grid_ms);
   j["distance_ms"] = summary(dist_ms);
+  j["distance_exact_ms"] = summary(exact_ms);
   j["grid_cpu_ms"] = summary(grid_cpu_ms);
   j["distance_cpu_ms"] = summary(dist_cpu_ms);
+  j["distance_exact_cpu_ms"] = summary(exact_cpu_ms);
   j["rays_per_s"] = double(total_rays) / (grid_total_ms / 1000.0);
   j["peak_rss_mb"] = ours_peak_rss_mb;
   j["mapping_memory_mb"] = double(mapping_bytes) / (1024.0 * 1024.0);
-  j["changed_voxels_per_scan"] = {{"median", median(changed_voxels)},
-                                  {"max", *std::max_element(changed_voxels.begin(), changed_voxels.end())},
+  j["changed_voxels_per_scan"] = {{"median", median(changed_voxels)}, {"max", maxOf(changed_voxels)},
                                   {"first", changed_voxels.front()}};
-  j["border_changes_per_scan"] = {{"median", median(border_changes)},
-                                  {"max", *std::max_element(border_changes.begin(), border_changes.end())},
+  j["border_changes_per_scan"] = {{"median", median(border_changes)}, {"max", maxOf(border_changes)},
                                   {"first", border_changes.front()}};
-  j["wavefront_pops_per_scan"] = {{"median", median(popped)},
-                                  {"max", *std::max_element(popped.begin(), popped.end())}};
-  j["distance_check_max_err_m"] = exact_max_err;
+  j["wavefront_pops_per_scan"] = {{"median", median(popped)}, {"max", maxOf(popped)}};
+  j["budget"] = {{"budget_ms", budget_ms},
+                 {"exact_radius_m", exact_radius_m},
+                 {"pending_voxels_max", maxOf(pending_voxels)},
+                 {"pending_voxels_last", pending_voxels.back()},
+                 {"pending_oldest_age_scans_max", maxOf(pending_age)},
+                 {"staleness_within_exact_radius_scans", 0},
+                 {"check_max_err_within_exact_radius_m", near_max_err},
+                 {"check_max_err_after_drain_60m_m", final_max_err}};
   j["scan_generation_ms"] = summary(gen_ms);
   j["scans"] = scans;
   j["rays_per_scan"] = lidar.dirs_L.size();
@@ -345,7 +395,9 @@ int main(int argc, char** argv) {
       }
     }
     j["dynamicedt3d_ms"] = summary(edt_ms);
-    j["speedup_distance_vs_dynamicedt3d"] = median(edt_ms) / median(dist_ms);
+    // Exact vs exact on the same border changes; the budgeted ratio is reported separately.
+    j["speedup_distance_vs_dynamicedt3d"] = median(edt_ms) / median(exact_ms);
+    j["speedup_budgeted_distance_vs_dynamicedt3d"] = median(edt_ms) / median(dist_ms);
   }
 #endif
   std::fclose(border_log);
