@@ -2,7 +2,8 @@
 //
 // UNTESTED: compiled only with -DCINEPILOT_WITH_DJI_OSDK=ON when the SDK is found; the SDK is
 // not available where cinepilot is developed, so this file has never been compiled against
-// the real SDK or flown (only syntax/type-checked against a mock of the declarations it uses).
+// the real SDK or flown (only built against a stand-in header + stub library re-declaring the
+// SDK calls it uses; see docs/deploy.md).
 // It was written against the OSDK 3.x headers (dji_vehicle.hpp, dji_control.hpp,
 // dji_gimbal.hpp, dji_subscription.hpp, dji_telemetry.hpp). Verify on the bench, props off,
 // before any flight (docs/deploy.md).

@@ -30,6 +30,19 @@ TEST(DjiFactory, FailsWithClearMessageWithoutSdk) {
   EXPECT_EQ(makeDjiVehicle(validConfig(), nullptr), nullptr);  // null error pointer is fine
 }
 
+// Only in builds with the SDK: the factory validates the config and does not connect.
+TEST(DjiFactory, WithSdkValidatesConfigWithoutConnecting) {
+  if (!djiSupportCompiled()) {
+    GTEST_SKIP() << "built without the DJI Onboard-SDK";
+  }
+  std::string error;
+  EXPECT_EQ(makeDjiVehicle(DjiConfig{}, &error), nullptr);  // no app id/key
+  EXPECT_NE(error.find("dji.app_id"), std::string::npos) << error;
+  const auto vehicle = makeDjiVehicle(validConfig(), &error);
+  ASSERT_NE(vehicle, nullptr);
+  EXPECT_EQ(vehicle->name(), "dji");
+}
+
 TEST(DjiConfig, DefaultNeedsCredentialsAndValidOneValidates) {
   const auto error = DjiConfig{}.validate();
   ASSERT_TRUE(error.has_value());
