@@ -281,7 +281,7 @@ int main(int argc, char** argv) {
     struct Record {
       std::vector<double> ms, iterations, cost, ceres_ms, ceres_cost, our_ms_on_ceres_subset;
       std::vector<double> cpu_ms, ours_ms_99, ceres_ms_99, cost_subset;
-      int ceres_reached_99 = 0, restarts = 0;
+      int ceres_reached_99 = 0, restarts = 0, not_certified = 0;
       int ceres_reached = 0, ceres_runs = 0, invalid = 0, iteration_cap = 0;
       double min_clearance = 1e9;
     } rec[2];  // 0 = cold, 1 = warm
@@ -308,6 +308,7 @@ int main(int argc, char** argv) {
         R.cost.push_back(r.cost.total);
         R.iteration_cap += r.status == PlanStatus::IterationLimit;
         R.restarts += r.restarted;
+        R.not_certified += !r.path_certified_clear;
         R.min_clearance = std::min(R.min_clearance, r.min_clearance_m);
         if (k % opt.ceres_every == 0) {
           // Same problem, same initial guess. Both run to their own convergence; the common
@@ -374,6 +375,7 @@ int main(int argc, char** argv) {
                       {"iteration_limit_hits", R.iteration_cap},
                       {"final_cost", mean(R.cost)},
                       {"min_clearance_m", R.min_clearance},
+                      {"plans_not_certified_clear", R.not_certified},
                       {"ceres_problems", R.ceres_runs},
                       {"ceres_reached_target", R.ceres_reached},
                       {"ceres_max_s", opt.ceres_max_s},
