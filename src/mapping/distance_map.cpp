@@ -125,14 +125,13 @@ void DistanceMap::push(std::uint32_t packed, std::uint32_t key) {
 
 void DistanceMap::recheck(const OccupancyGrid& grid, const Eigen::Vector3i& voxel) {
   if (!spec_.contains(voxel)) return;
-  const std::size_t index = spec_.indexUnchecked(voxel);
   Cell& cell = cells_[cellIndex(voxel)];
-  const bool free = grid.isFreeAtIndex(index);
+  const bool free = grid.isFreeUnchecked(voxel);
   if (free != bool(cell.flags & kFree)) {
     cell.flags ^= kFree;
     ++stats_.sign_changes;
   }
-  const bool border = !free && grid.isBorderAt(index, voxel);
+  const bool border = !free && grid.isBorderUnchecked(voxel);
   if (border == bool(cell.flags & kBorder)) return;
   const std::uint32_t packed = pack(voxel.x(), voxel.y(), voxel.z());
   if (border) {
@@ -413,12 +412,12 @@ void DistanceMap::reset(const OccupancyGrid& grid) {
   for (std::size_t k = 0; k < nz_; ++k)
     for (std::size_t j = 0; j < ny_; ++j)
       for (std::size_t i = 0; i < nx_; ++i) {
-        const std::size_t index = i + nx_ * (j + ny_ * k);
-        Cell& c = cells_[cellIndex(int(i), int(j), int(k))];
-        if (grid.isFreeAtIndex(index)) {
+        const Eigen::Vector3i v{static_cast<int>(i), static_cast<int>(j), static_cast<int>(k)};
+        Cell& c = cells_[cellIndex(v)];
+        if (grid.isFreeUnchecked(v)) {
           c.flags = kFree;
           ++stats_.sign_changes;
-        } else if (grid.isBorderAtIndex(index)) {
+        } else if (grid.isBorderUnchecked(v)) {
           c.flags = kBorder | kQueued;
           c.dx = c.dy = c.dz = 0;
           ++stats_.borders_added;

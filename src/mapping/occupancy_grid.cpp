@@ -59,62 +59,64 @@ OccupancyGrid::OccupancyGrid(const GridSpec& spec, const Config& config)
     : spec_(spec), config_(config) {
   if (const std::string e = spec.validate(); !e.empty()) throw std::invalid_argument(e);
   if (const std::string e = config.validate(); !e.empty()) throw std::invalid_argument(e);
-  values_.assign(spec_.numVoxels(), config_.initial_value);
-  stride_y_ = spec_.size.x();
-  stride_z_ = static_cast<std::ptrdiff_t>(spec_.size.x()) * spec_.size.y();
+  const std::size_t nx = std::size_t(spec_.size.x()), ny = std::size_t(spec_.size.y()),
+                    nz = std::size_t(spec_.size.z());
+  const std::size_t bx = (nx + 7) / 8, by = (ny + 7) / 8, bz = (nz + 7) / 8;
+  x_off_.resize(nx);
+  y_off_.resize(ny);
+  z_off_.resize(nz);
+  for (std::size_t i = 0; i < nx; ++i) x_off_[i] = std::uint32_t((i >> 3) * 512 + (i & 7));
+  for (std::size_t j = 0; j < ny; ++j) y_off_[j] = std::uint32_t((j >> 3) * 512 * bx + ((j & 7) << 3));
+  for (std::size_t k = 0; k < nz; ++k) {
+    z_off_[k] = std::uint32_t((k >> 3) * 512 * bx * by + ((k & 7) << 6));
+  }
+  values_.assign(512 * bx * by * bz, config_.initial_value);
 }
 
 VoxelState OccupancyGrid::state(const Eigen::Vector3i& voxel) const {
   if (!spec_.contains(voxel)) return VoxelState::Unknown;
-  return stateOfValue(values_[spec_.indexUnchecked(voxel)]);
+  return stateOfValue(values_[storageIndex(voxel)]);
 }
 
 std::uint8_t OccupancyGrid::value(const Eigen::Vector3i& voxel) const {
   if (!spec_.contains(voxel)) return config_.initial_value;
-  return values_[spec_.indexUnchecked(voxel)];
+  return values_[storageIndex(voxel)];
 }
 
 bool OccupancyGrid::isBorder(const Eigen::Vector3i& voxel) const {
   if (!spec_.contains(voxel)) return false;
-  return isBorderAtIndex(spec_.indexUnchecked(voxel));
+  return isBorderUnchecked(voxel);
 }
 
-bool OccupancyGrid::isBorderAtIndex(std::size_t index) const {
-  const std::uint8_t v = values_[index];
-  if (v >= config_.occupied_threshold) return true;
-  if (v <= config_.free_threshold) return false;
-  const Eigen::Vector3i c = spec_.voxelOfIndex(index);
-  const std::uint8_t f = config_.free_threshold;
-  const auto at = [&](std::ptrdiff_t off) { return values_[index + off] <= f; };
-  if (c.x() > 0 && at(-1)) return true;
-  if (c.x() + 1 < spec_.size.x() && at(1)) return true;
-  if (c.y() > 0 && at(-stride_y_)) return true;
-  if (c.y() + 1 < spec_.size.y() && at(stride_y_)) return true;
-  if (c.z() > 0 && at(-stride_z_)) return true;
-  if (c.z() + 1 < spec_.size.z() && at(stride_z_)) return true;
-  return false;
-}
-
-void OccupancyGrid::appendUnknownNeighbours(std::size_t index, int i, int j, int k,
+void OccupancyGrid::appendUnknownNeighbours(std::size_t /*index*/, int i, int j, int k,
                                             VoxelChanges& changes) {
   const std::uint8_t f = config_.free_threshold;
   const std::uint8_t o = config_.occupied_threshold;
-  const auto unknown = [&](std::ptrdiff_t off) {
-    const std::uint8_t v = values_[index + off];
+  const auto unknown = [&](std::size_t idx) {
+    const std::uint8_t v = values_[idx];
     return v > f && v < o;
   };
-  if (i > 0 && unknown(-1)) changes.became_border.emplace_back(i - 1, j, k);
-  if (i + 1 < spec_.size.x() && unknown(1)) changes.became_border.emplace_back(i + 1, j, k);
-  if (j > 0 && unknown(-stride_y_)) changes.became_border.emplace_back(i, j - 1, k);
-  if (j + 1 < spec_.size.y() && unknown(stride_y_)) changes.became_border.emplace_back(i, j + 1, k);
-  if (k > 0 && unknown(-stride_z_)) changes.became_border.emplace_back(i, j, k - 1);
-  if (k + 1 < spec_.size.z() && unknown(stride_z_)) changes.became_border.emplace_back(i, j, k + 1);
+  const std::size_t yz = y_off_[std::size_t(j)] + z_off_[std::size_t(k)];
+  const std::size_t xz = x_off_[std::size_t(i)] + z_off_[std::size_t(k)];
+  const std::size_t xy = x_off_[std::size_t(i)] + y_off_[std::size_t(j)];
+  if (i > 0 && unknown(yz + x_off_[std::size_t(i - 1)])) changes.became_border.emplace_back(i - 1, j, k);
+  if (i + 1 < spec_.size.x() && unknown(yz + x_off_[std::size_t(i + 1)])) {
+    changes.became_border.emplace_back(i + 1, j, k);
+  }
+  if (j > 0 && unknown(xz + y_off_[std::size_t(j - 1)])) changes.became_border.emplace_back(i, j - 1, k);
+  if (j + 1 < spec_.size.y() && unknown(xz + y_off_[std::size_t(j + 1)])) {
+    changes.became_border.emplace_back(i, j + 1, k);
+  }
+  if (k > 0 && unknown(xy + z_off_[std::size_t(k - 1)])) changes.became_border.emplace_back(i, j, k - 1);
+  if (k + 1 < spec_.size.z() && unknown(xy + z_off_[std::size_t(k + 1)])) {
+    changes.became_border.emplace_back(i, j, k + 1);
+  }
 }
 
 void OccupancyGrid::setValue(const Eigen::Vector3i& voxel, std::uint8_t value,
                              VoxelChanges& changes) {
   if (!spec_.contains(voxel)) return;
-  const std::size_t index = spec_.indexUnchecked(voxel);
+  const std::size_t index = storageIndex(voxel);
   const VoxelState os = stateOfValue(values_[index]);
   values_[index] = value;
   const VoxelState ns = stateOfValue(value);
@@ -211,7 +213,7 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
   // and last voxel), so rounding can never make the walk overshoot or loop.
   std::array<int, 3> step{}, remaining{};
   std::array<double, 3> t_max{}, t_delta{};
-  const std::array<std::ptrdiff_t, 3> stride{1, stride_y_, stride_z_};
+  const std::array<const std::uint32_t*, 3> offsets{x_off_.data(), y_off_.data(), z_off_.data()};
   int n_steps = 0;
   for (int a = 0; a < 3; ++a) {
     if (d[a] > 0) {
@@ -233,8 +235,8 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
     n_steps += remaining[a];
   }
 
-  int i = v0.x(), j = v0.y(), k = v0.z();
-  std::size_t index = spec_.indexUnchecked(v0);
+  std::array<int, 3> c{v0.x(), v0.y(), v0.z()};
+  std::size_t index = storageIndex(v0);
   changes.voxels_traversed += static_cast<std::size_t>(n_steps) + 1;
   constexpr double kInf = std::numeric_limits<double>::infinity();
   for (int a = 0; a < 3; ++a) {
@@ -248,25 +250,21 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
       // Free stays free under a free update (the common case): nothing to report.
       values_[index] = v > l_free ? std::uint8_t(v - l_free) : std::uint8_t(0);
     } else {
-      updateVoxel(index, i, j, k, false, changes);
+      updateVoxel(index, c[0], c[1], c[2], false, changes);
     }
     const int a = t_max[0] <= t_max[1] ? (t_max[0] <= t_max[2] ? 0 : 2)
                                        : (t_max[1] <= t_max[2] ? 1 : 2);
     t_max[a] = --remaining[a] == 0 ? kInf : t_max[a] + t_delta[a];
-    index = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(index) + step[a] * stride[a]);
-    if (a == 0) {
-      i += step[0];
-    } else if (a == 1) {
-      j += step[1];
-    } else {
-      k += step[2];
-    }
+    const std::uint32_t* off = offsets[std::size_t(a)];
+    const int old = c[std::size_t(a)];
+    c[std::size_t(a)] = old + step[std::size_t(a)];
+    index = index - off[old] + off[c[std::size_t(a)]];
   }
   // Last voxel: the endpoint (hit: occupied update; miss: untouched) or the exit voxel.
   if (endpoint_inside) {
-    if (is_hit) updateVoxel(index, i, j, k, true, changes);
+    if (is_hit) updateVoxel(index, c[0], c[1], c[2], true, changes);
   } else {
-    updateVoxel(index, i, j, k, false, changes);
+    updateVoxel(index, c[0], c[1], c[2], false, changes);
   }
 }
 

@@ -284,7 +284,8 @@ TEST(OccupancyGrid, ChangeListsCoverEveryBorderChange) {
     for (int j = 0; j < 16; ++j)
       for (int i = 0; i < 16; ++i) g.setValue(V3i(i, j, k), std::uint8_t(val(rng)), scratch);
   for (int trial = 0; trial < 400; ++trial) {
-    const std::vector<std::uint8_t> before = g.values();
+    std::vector<std::uint8_t> before(spec.numVoxels());
+    for (std::size_t n = 0; n < before.size(); ++n) before[n] = g.value(spec.voxelOfIndex(n));
     std::vector<bool> border_before(before.size());
     for (std::size_t n = 0; n < before.size(); ++n) border_before[n] = g.isBorderAtIndex(n);
     cm::VoxelChanges c;

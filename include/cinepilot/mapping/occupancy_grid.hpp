@@ -186,25 +186,40 @@ class OccupancyGrid {
   /// grid). False outside the grid.
   bool isBorder(const Eigen::Vector3i& voxel) const;
 
-  /// Unchecked fast paths on linear indices. @pre index < spec().numVoxels().
-  VoxelState stateAtIndex(std::size_t index) const { return stateOfValue(values_[index]); }
-  bool isBorderAtIndex(std::size_t index) const;
-  /// Same as isBorderAtIndex when the caller already knows the voxel of `index`.
-  /// @pre index == spec().indexUnchecked(voxel).
-  bool isBorderAt(std::size_t index, const Eigen::Vector3i& voxel) const {
+  /// Convenience queries by GridSpec linear index (`spec().indexUnchecked(voxel)`); they
+  /// convert to the voxel first. @pre index < spec().numVoxels().
+  VoxelState stateAtIndex(std::size_t index) const { return state(spec_.voxelOfIndex(index)); }
+  bool isBorderAtIndex(std::size_t index) const { return isBorder(spec_.voxelOfIndex(index)); }
+  bool isFreeAtIndex(std::size_t index) const {
+    return values_[storageIndex(spec_.voxelOfIndex(index))] <= config_.free_threshold;
+  }
+
+  /// Unchecked fast paths. @pre spec().contains(voxel).
+  bool isFreeUnchecked(const Eigen::Vector3i& voxel) const {
+    return values_[storageIndex(voxel)] <= config_.free_threshold;
+  }
+  bool isBorderUnchecked(const Eigen::Vector3i& voxel) const {
+    const std::size_t index = storageIndex(voxel);
     const std::uint8_t v = values_[index];
     if (v >= config_.occupied_threshold) return true;
     if (v <= config_.free_threshold) return false;
     const std::uint8_t f = config_.free_threshold;
-    return (voxel.x() > 0 && values_[index - 1] <= f) ||
-           (voxel.x() + 1 < spec_.size.x() && values_[index + 1] <= f) ||
-           (voxel.y() > 0 && values_[index - std::size_t(stride_y_)] <= f) ||
-           (voxel.y() + 1 < spec_.size.y() && values_[index + std::size_t(stride_y_)] <= f) ||
-           (voxel.z() > 0 && values_[index - std::size_t(stride_z_)] <= f) ||
-           (voxel.z() + 1 < spec_.size.z() && values_[index + std::size_t(stride_z_)] <= f);
+    const int i = voxel.x(), j = voxel.y(), k = voxel.z();
+    const std::size_t yz = y_off_[std::size_t(j)] + z_off_[std::size_t(k)];
+    const std::size_t xz = x_off_[std::size_t(i)] + z_off_[std::size_t(k)];
+    const std::size_t xy = x_off_[std::size_t(i)] + y_off_[std::size_t(j)];
+    return (i > 0 && values_[yz + x_off_[std::size_t(i - 1)]] <= f) ||
+           (i + 1 < spec_.size.x() && values_[yz + x_off_[std::size_t(i + 1)]] <= f) ||
+           (j > 0 && values_[xz + y_off_[std::size_t(j - 1)]] <= f) ||
+           (j + 1 < spec_.size.y() && values_[xz + y_off_[std::size_t(j + 1)]] <= f) ||
+           (k > 0 && values_[xy + z_off_[std::size_t(k - 1)]] <= f) ||
+           (k + 1 < spec_.size.z() && values_[xy + z_off_[std::size_t(k + 1)]] <= f);
   }
-  bool isFreeAtIndex(std::size_t index) const {
-    return values_[index] <= config_.free_threshold;
+  /// Where a voxel's value lives in `values()`: voxels are stored in 8 x 8 x 8 bricks (one
+  /// 64-byte cache line per brick layer), so rays and neighbourhoods touch few cache lines.
+  std::size_t storageIndex(const Eigen::Vector3i& voxel) const {
+    return std::size_t(x_off_[std::size_t(voxel.x())]) + y_off_[std::size_t(voxel.y())] +
+           z_off_[std::size_t(voxel.z())];
   }
   VoxelState stateOfValue(std::uint8_t v) const {
     if (v <= config_.free_threshold) return VoxelState::Free;
@@ -226,7 +241,8 @@ class OccupancyGrid {
 
   const GridSpec& spec() const { return spec_; }
   const Config& config() const { return config_; }
-  /// Raw voxel values, linear index order.
+  /// Raw voxel values in storage order (see `storageIndex`; includes brick padding, which
+  /// stays at `initial_value`).
   const std::vector<std::uint8_t>& values() const { return values_; }
   /// Bytes held by the voxel array.
   std::size_t memoryBytes() const { return values_.capacity(); }
@@ -238,8 +254,7 @@ class OccupancyGrid {
   GridSpec spec_;
   Config config_;
   std::vector<std::uint8_t> values_;
-  std::ptrdiff_t stride_y_ = 0;
-  std::ptrdiff_t stride_z_ = 0;
+  std::vector<std::uint32_t> x_off_, y_off_, z_off_;  ///< brick layout tables
 };
 
 }  // namespace cinepilot::mapping

@@ -371,7 +371,7 @@ int main(int argc, char** argv) {
     std::vector<double> edt_ms;
     const int max_sq = int(std::floor(std::pow(config.truncation_m / config.grid.resolution, 2) + 1e-9));
     DynamicEDT3D edt(max_sq);
-    edt.initializeEmpty(config.grid.size.x(), config.grid.size.y(), config.grid.size.z(), false);
+    edt.initializeEmpty(config.grid.size.x(), config.grid.size.y(), config.grid.size.z(), true);
     std::rewind(border_log);
     std::vector<std::int32_t> diff;
     for (int n = 0; n < scans; ++n) {
