@@ -1,11 +1,15 @@
 #pragma once
 // Private: a CHOLMOD Cholesky factor of a symmetric positive definite sparse matrix, solved
-// for n x 3 right-hand sides with re-used workspace (no allocation after the first solve).
+// for n x 3 right-hand sides. CHOLMOD factors M = P^T L L^T P once; the per-iteration solves
+// are two sparse triangular solves with that L over the three columns at once, in
+// pre-allocated buffers (cholmod_solve2 allocates twice per call even with re-used
+// workspace, and the solve sits in the planner's iteration loop).
+
+#include <vector>
 
 #include <Eigen/Core>
 #include <Eigen/SparseCore>
 
-#include <cholmod.h>
 
 namespace cinepilot::planning::detail {
 
@@ -21,16 +25,15 @@ class CholmodSolver {
   int size() const { return n_; }
 
   /// x = M^-1 b for the three columns at once. @return false if CHOLMOD failed.
+  /// @pre b has size() rows. No heap allocation when x already has that size.
   bool solve(const Eigen::MatrixX3d& b, Eigen::MatrixX3d* x);
 
  private:
   int n_ = 0;
-  cholmod_common common_{};
-  cholmod_factor* factor_ = nullptr;
-  cholmod_dense* x_ = nullptr;
-  cholmod_dense* y_ = nullptr;
-  cholmod_dense* e_ = nullptr;
-  Eigen::MatrixX3d rhs_;  // contiguous column-major copy handed to CHOLMOD
+  Eigen::SparseMatrix<double> l_;   // CHOLMOD's L (lower, column-major)
+  Eigen::SparseMatrix<double> lt_;  // L^T (upper, column-major)
+  std::vector<int> perm_;           // CHOLMOD's fill-reducing permutation (identity here)
+  Eigen::MatrixX3d work_;
 };
 
 }  // namespace cinepilot::planning::detail
