@@ -34,6 +34,9 @@ void validate(const TrackerConfig& c) {
     throw std::invalid_argument("tracker.min_association_iou must be in [0, 1]");
   }
   if (!(c.lost_timeout_s > 0)) throw std::invalid_argument("tracker.lost_timeout_s must be > 0");
+  if (c.max_unconfirmed_detections < 1) {
+    throw std::invalid_argument("tracker.max_unconfirmed_detections must be >= 1");
+  }
 }
 }  // namespace
 
@@ -155,6 +158,7 @@ ActorTracker::~ActorTracker() = default;
 
 void ActorTracker::reset() {
   has_target_ = false;
+  unconfirmed_runs_ = 0;
   tracker_failed_ = false;
   frames_since_detection_ = 0;
   class_id_ = -1;
@@ -253,7 +257,9 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s) {
           nearest = &d;
         }
       }
-      if (!best && !tracked) best = nearest;
+      // An unconfirmed tracker (KCF can lock onto background and still report success) also
+      // re-acquires the nearest detection.
+      if (!best && (!tracked || unconfirmed_runs_ > 0)) best = nearest;
       if (best) {
         const Detection d = *best;
         const auto t1 = std::chrono::steady_clock::now();
@@ -264,8 +270,11 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s) {
           tracked = true;
           tracker_failed_ = false;
           out.associated = true;
+          unconfirmed_runs_ = 0;
         }
         out.tracking_ms += msSince(t1);
+      } else {
+        ++unconfirmed_runs_;
       }
     }
   }
@@ -278,7 +287,7 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s) {
   out.score = score_;
   if (!has_target_) {
     out.state = TrackState::kSearching;
-  } else if (tracked) {
+  } else if (tracked && unconfirmed_runs_ < config_.max_unconfirmed_detections) {
     out.state = TrackState::kTracking;
     out.valid = true;
   } else {

@@ -165,6 +165,7 @@ void parseTracker(Section s, TrackerConfig& t) {
   s.number("min_association_iou", t.min_association_iou, kUnit, "in [0, 1]");
   s.number("reacquire_distance_diagonals", t.reacquire_distance_diagonals, kNonNegative, ">= 0");
   s.number("lost_timeout_s", t.lost_timeout_s, kPositive, "> 0");
+  s.integer("max_unconfirmed_detections", t.max_unconfirmed_detections, 1);
   if (s.has("target_class")) t.target_class = classFromNode(s.raw("target_class"), s.key("target_class"));
   s.number("min_target_height_px", t.min_target_height_px, kNonNegative, ">= 0");
   s.finish();

@@ -21,12 +21,12 @@ MotionModel motionModelForClass(int class_id);
 struct ActorFilterConfig {
   MotionModel model = MotionModel::kConstantVelocity;
   // Constant velocity (people): white-acceleration process noise.
-  double cv_accel_sigma_mps2 = 0.5;        ///< [m/s^2] per axis
+  double cv_accel_sigma_mps2 = 0.3;        ///< [m/s^2] per axis
   // CTRV (vehicles).
-  double ctrv_accel_sigma_mps2 = 1.5;      ///< [m/s^2] longitudinal
-  double ctrv_yaw_accel_sigma_radps2 = 0.6;  ///< [rad/s^2]
+  double ctrv_accel_sigma_mps2 = 1.0;      ///< [m/s^2] longitudinal
+  double ctrv_yaw_accel_sigma_radps2 = 0.3;  ///< [rad/s^2]
   // Initial uncertainty.
-  double init_speed_sigma_mps = 2.0;       ///< [m/s] initial velocity / speed sigma
+  double init_speed_sigma_mps = 1.5;       ///< [m/s] initial velocity / speed sigma
   double init_yaw_sigma_rad = 3.0;         ///< [rad] CTRV initial yaw sigma (unknown)
   double init_yaw_rate_sigma_radps = 0.5;  ///< [rad/s]
   // Measurement noise of a ground-projected box (see measurementCovariance).

@@ -33,6 +33,9 @@ struct TrackerConfig {
   /// the last box also associates (the target moved while the tracker lost it).
   double reacquire_distance_diagonals = 1.0;
   double lost_timeout_s = 2.0;        ///< [s] no confirming detection for this long -> lost
+  /// After this many consecutive detector runs that do not confirm the tracker's box, the box
+  /// is reported invalid (coasting) until a detection re-acquires it (>= 1).
+  int max_unconfirmed_detections = 2;
   int target_class = -1;              ///< COCO class to acquire; -1: any detected class
   double min_target_height_px = 12;   ///< [px] smaller detections are not acquired
 };
@@ -105,6 +108,7 @@ class ActorTracker {
   double last_confirm_s_ = 0;
   double last_stamp_s_ = -1e300;
   int frames_since_detection_ = 0;
+  int unconfirmed_runs_ = 0;
   int track_id_ = -1;
 };
 

@@ -1,0 +1,71 @@
+# Example `vision:` section (every key shown with its default). Load with
+# cinepilot::vision::loadVisionConfig("config/vision.yaml"); the same section can live inside
+# the main config file. Unknown keys and bad values are errors that name the key.
+vision:
+  detector:
+    type: nanodet                 # nanodet | hog
+    model_path: models/nanodet_m416_coco.onnx   # bash tools/models/fetch_models.sh
+    input_size_px: 416
+    score_threshold: 0.35
+    nms_iou_threshold: 0.5
+    max_detections: 100
+    classes: [person, bicycle, car, motorcycle]   # COCO names or ids
+    allow_hog_fallback: false     # no model -> OpenCV's HOG people detector
+    hog:
+      upscale: 1.0
+      hit_threshold: 0.0
+      score_threshold: 0.5
+      nms_iou_threshold: 0.4
+  tracker:
+    backend: kcf                  # kcf | csrt | none (detector every frame)
+    min_template_px: 64           # up-scale the search window so the box's short side >= this
+    max_upscale: 3.0
+    search_window_scale: 4.0
+    kcf_detect_threshold: 0.2
+    detect_every_n_frames: 5
+    min_association_iou: 0.3
+    reacquire_distance_diagonals: 1.0
+    lost_timeout_s: 2.0
+    max_unconfirmed_detections: 2
+    target_class: any             # any | COCO name | id
+    min_target_height_px: 12
+  ground:
+    ground_z_m: 0.0
+    max_range_m: 150.0
+    min_depression_deg: 1.146     # or min_depression_rad: 0.02
+    march_step_m: 0.5
+  filter:
+    model: auto                   # auto (CV people, CTRV vehicles) | cv | ctrv
+    cv_accel_sigma_mps2: 0.3
+    ctrv_accel_sigma_mps2: 1.0
+    ctrv_yaw_accel_sigma_radps2: 0.3
+    init_speed_sigma_mps: 1.5
+    init_yaw_sigma_rad: 3.0
+    init_yaw_rate_sigma_radps: 0.5
+    meas_base_sigma_m: 0.15
+    meas_pixel_sigma_px: 2.0
+    meas_max_sigma_m: 30.0
+    heading_random_walk_radps: 0.5
+    gate_chi2: 30.0
+    reset_after_s: 3.0
+    person_centre_height_m: 0.9
+    vehicle_centre_height_m: 0.75
+  heading:
+    velocity_min_speed_mps: 0.4
+    velocity_min_sigma_rad: 0.05
+    cnn: false                    # true needs models/heading_cnn.onnx (tools/heading)
+    cnn_model_path: models/heading_cnn.onnx
+    cnn_input_size_px: 64
+    cnn_context: 1.2
+    cnn_sigma_deg: 28.6           # or cnn_sigma_rad
+    cnn_min_box_height_px: 16
+  gimbal:
+    desired_u: 0.5
+    desired_v: 0.5
+    kp_per_s: 4.0
+    kd: 0.1
+    max_rate_degps: 85.9          # or max_rate_radps: 1.5
+    max_accel_radps2: 8.0
+    min_pitch_deg: -28.6
+    max_pitch_deg: 90.0
+    deadband_rad: 0.002

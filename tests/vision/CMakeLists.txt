@@ -1,0 +1,10 @@
+# Vision tests. Data: Debian opencv-doc (vtest.avi) and darknet (photos); the converted model
+# models/nanodet_m416_coco.onnx (tools/models/fetch_models.sh) and the reference conversion in
+# ../shared/models beside the checkout.
+set(_vision_defs
+  CINEPILOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  CINEPILOT_SHARED_MODELS_DIR="${PROJECT_SOURCE_DIR}/../shared/models")
+foreach(name detector tracker ground_projector actor_filter gimbal localizer config)
+  cinepilot_add_test(vision ${name} LIBS cinepilot::vision TIMEOUT 120)
+  target_compile_definitions(vision_${name}_test PRIVATE ${_vision_defs})
+endforeach()
