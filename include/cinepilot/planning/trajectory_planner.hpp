@@ -11,7 +11,7 @@
 ///   const Trajectory* previous = nullptr;
 ///   PlanResult r = planner.plan(drone_position_W, forecast, ShotSpec::preset("left"), map,
 ///                               previous);
-///   if (r.status != PlanStatus::InvalidInput) publish(r.trajectory);
+///   if (r.status != PlanStatus::InvalidInput && r.path_certified_clear) publish(r.trajectory);
 /// @endcode
 
 #include <array>
