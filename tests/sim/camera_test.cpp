@@ -139,7 +139,9 @@ TEST(Camera, HeadingIsRelativeToTheOpticalAxis) {
 TEST(Camera, OcclusionAndOffScreen) {
   Scenario s = scene();
   s.world.random_trees.reset();
-  s.world.obstacles.push_back({ObstacleKind::kBox, Box{Eigen::Vector3d(-1, 3, 0), Eigen::Vector3d(1, 4, 6)}});
+  s.world.obstacles.resize(s.world.obstacles.size() + 1);
+  s.world.obstacles.back().kind = ObstacleKind::kBox;
+  s.world.obstacles.back().shape = Box{Eigen::Vector3d(-1, 3, 0), Eigen::Vector3d(1, 4, 6)};
   const World w(s);
   CameraSimulator cam(camera(), w);
   const ActorState a = actorAt({0, 0, 1}, 0.0);

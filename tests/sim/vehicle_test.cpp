@@ -122,12 +122,13 @@ TEST(SimFlightInterface, RefusesBeforeStartAndIsThreadSafe) {
   EXPECT_FALSE(fi.sendSetpoint(at({1, 0, 3})));
   std::string err;
   ASSERT_TRUE(fi.start(&err));
+  ASSERT_TRUE(fi.sendSetpoint(at({5, 5, 3})));
   std::atomic<bool> done{false};
   std::thread sim([&] {
     for (int i = 0; i < 2000; ++i) fi.step(0.005);
     done = true;
   });
-  int sent = 0;
+  int sent = 1;
   while (!done) {
     const VehicleState s = fi.state();
     EXPECT_TRUE(s.position_W.allFinite());
