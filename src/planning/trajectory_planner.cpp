@@ -247,17 +247,17 @@ std::optional<std::string> TrajectoryPlanner::prepare(const Eigen::Vector3d& sta
       const int m = static_cast<int>(w.waypoints.rows());
       int first = 0;  // first old waypoint index (0-based) after t0
       while (first < m && w.t0 + (first + 1) * w.dt <= forecast.t0 + 1e-9) ++first;
-      if (m - first >= 2 || (m - first == 1)) {
-        auto knot_t = [&](int k) {  // k = -1 is the start
-          return k < 0 ? forecast.t0 : w.t0 + (k + 1) * w.dt;
-        };
+      if (m - first >= 1) {
+        // Knot k = 0 is the new start at t0; knot k >= 1 is old waypoint first + k - 1.
+        const int knots = m - first + 1;
+        auto knot_t = [&](int k) { return k == 0 ? forecast.t0 : w.t0 + (first + k) * w.dt; };
         auto knot_p = [&](int k) -> Eigen::Vector3d {
-          return k < 0 ? start : Eigen::Vector3d(w.waypoints.row(k).transpose());
+          return k == 0 ? start : Eigen::Vector3d(w.waypoints.row(first + k - 1).transpose());
         };
-        int seg = first - 1;  // current segment [seg, seg+1] in knot indices
+        int seg = 0;  // current segment [seg, seg + 1] in knot indices
         for (int i = 1; i <= n; ++i) {
           const double t = forecast.t0 + i * c.dt;
-          while (seg + 2 < m && knot_t(seg + 1) < t) ++seg;
+          while (seg + 2 < knots && knot_t(seg + 1) < t) ++seg;
           const double ta = knot_t(seg), tb = knot_t(seg + 1);
           const double wgt = (t - ta) / (tb - ta);  // > 1 past the end: extrapolation
           inputs->initial_guess.row(i - 1) =

@@ -259,6 +259,27 @@ TEST(TrajectoryPlanner, WarmStartIsShiftedInTimeAndExtrapolated) {
     const Eigen::Vector3d expected = p0 + v * (t0 + 0.1 * i);  // last 3 are extrapolated
     EXPECT_LT((in.initial_guess.row(i - 1).transpose() - expected).norm(), 1e-9) << i;
   }
+  // A coarser previous plan (dt 0.3) and a start off its line: the first new waypoints
+  // interpolate between the new start and the first old waypoint after t0 (t = 0.6); past
+  // the last one (t = 1.2) they are extrapolated.
+  Trajectory coarse;
+  coarse.t0 = 0;
+  coarse.dt = 0.3;
+  coarse.waypoints.resize(4, 3);
+  for (int i = 1; i <= 4; ++i) coarse.waypoints.row(i - 1) = (p0 + v * 0.3 * i).transpose();
+  const double t0c = 0.35;  // the first old waypoint (t = 0.3) is already in the past
+  const Eigen::Vector3d offset_start = p0 + v * t0c + Eigen::Vector3d(0, 1, 0);
+  ASSERT_FALSE(planner.prepare(offset_start,
+                               staticActor(config.n, Eigen::Vector3d(0, 0, 1), t0c), ShotSpec{},
+                               field, &coarse, &in));
+  ASSERT_TRUE(in.warm_started);
+  for (int i = 1; i <= config.n; ++i) {
+    const double t = t0c + 0.1 * i;
+    Eigen::Vector3d expected = p0 + v * t;
+    if (t < 0.6) expected += Eigen::Vector3d(0, 1, 0) * (0.6 - t) / (0.6 - t0c);
+    EXPECT_LT((in.initial_guess.row(i - 1).transpose() - expected).norm(), 1e-9) << i;
+  }
+
   // Too old or from the future: cold start (hover).
   previous.t0 = -10;
   ASSERT_FALSE(planner.prepare(start, staticActor(config.n, Eigen::Vector3d(0, 0, 1), t0), ShotSpec{},
