@@ -1,0 +1,11 @@
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS videoio imgproc)
+add_executable(vision_bench vision_bench.cpp)
+target_link_libraries(vision_bench PRIVATE cinepilot::vision CLI11::CLI11 nlohmann_json::nlohmann_json
+  opencv_videoio opencv_imgproc)
+if(TARGET cinepilot_sim)
+  target_link_libraries(vision_bench PRIVATE cinepilot::sim)
+  target_compile_definitions(vision_bench PRIVATE CINEPILOT_HAVE_SIM)
+endif()
+cinepilot_target_defaults(vision_bench)
