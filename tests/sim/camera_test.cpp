@@ -202,3 +202,23 @@ TEST(Camera, ActorCropsForHeadingDatasets) {
   EXPECT_GT(red_share(front), red_share(back) + 0.1);
   EXPECT_THROW(CameraSimulator::renderActorCrop(ActorKind::kPerson, 0, 0, 0.5, 64, rng), std::invalid_argument);
 }
+
+TEST(Camera, FullResolutionGroundMatchesSubsampled) {
+  const World w(scene());
+  CameraSimulator::Config full_cfg, half_cfg;
+  full_cfg.pixel_noise = half_cfg.pixel_noise = 0;
+  full_cfg.ground_subsample = 1;
+  half_cfg.ground_subsample = 2;
+  CameraSimulator full(camera(), w, full_cfg), half(camera(), w, half_cfg);
+  const ActorState a = actorAt({0, 0, 1}, 0.3);
+  const Eigen::Isometry3d T = CameraSimulator::lookAt({-4, 9, 5}, a.position_W);
+  const CameraFrame f = full.render(T, a, ActorKind::kCar, 0), h = half.render(T, a, ActorKind::kCar, 0);
+  // Same scene: the mean colour agrees closely, and most pixels are within a few grey levels
+  // (edges of the 0.5 m tiles differ by the upscaling).
+  const cv::Scalar mf = cv::mean(f.bgr), mh = cv::mean(h.bgr);
+  for (int c = 0; c < 3; ++c) EXPECT_NEAR(mf[c], mh[c], 2.0);
+  cv::Mat diff, grey;
+  cv::absdiff(f.bgr, h.bgr, diff);
+  cv::cvtColor(diff, grey, cv::COLOR_BGR2GRAY);
+  EXPECT_GT(cv::countNonZero(grey < 8), 0.8 * grey.total());
+}

@@ -199,3 +199,10 @@ TEST_P(ShippedScenario, LoadsAndIsValid) {
 INSTANTIATE_TEST_SUITE_P(All, ShippedScenario,
                          testing::Values("default.yaml", "forest_biker.yaml", "poles_and_wires.yaml",
                                          "open_field_runner.yaml"));
+
+TEST(Scenario, ClosedLoopPathDropsTheRepeatedPoint) {
+  const Scenario s = parseScenario("actor: {path: [[0, 0], [10, 0], [10, 10], [0, 0]], at_end: loop}");
+  EXPECT_TRUE(s.actor.loop);
+  EXPECT_EQ(s.actor.path.size(), 3u);
+  EXPECT_TRUE(startsWith(errorOf("actor: {path: [[0, 0], [0, 0]]}"), "actor.path[1]: repeats"));
+}
