@@ -213,7 +213,6 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
   // and last voxel), so rounding can never make the walk overshoot or loop.
   std::array<int, 3> step{}, remaining{};
   std::array<double, 3> t_max{}, t_delta{};
-  const std::array<const std::uint32_t*, 3> offsets{x_off_.data(), y_off_.data(), z_off_.data()};
   int n_steps = 0;
   for (int a = 0; a < 3; ++a) {
     if (d[a] > 0) {
@@ -235,13 +234,19 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
     n_steps += remaining[a];
   }
 
-  std::array<int, 3> c{v0.x(), v0.y(), v0.z()};
+  int i = v0.x(), j = v0.y(), k = v0.z();
   std::size_t index = storageIndex(v0);
   changes.voxels_traversed += static_cast<std::size_t>(n_steps) + 1;
   constexpr double kInf = std::numeric_limits<double>::infinity();
-  for (int a = 0; a < 3; ++a) {
-    if (remaining[a] == 0) t_max[a] = kInf;  // exhausted axes are never chosen
-  }
+  // Scalar copies so the loop state stays in registers; exhausted axes are never chosen.
+  double tx = remaining[0] ? t_max[0] : kInf, ty = remaining[1] ? t_max[1] : kInf,
+         tz = remaining[2] ? t_max[2] : kInf;
+  const double dtx = t_delta[0], dty = t_delta[1], dtz = t_delta[2];
+  int rx = remaining[0], ry = remaining[1], rz = remaining[2];
+  const int sx = step[0], sy = step[1], sz = step[2];
+  const std::uint32_t* xo = x_off_.data();
+  const std::uint32_t* yo = y_off_.data();
+  const std::uint32_t* zo = z_off_.data();
   const std::uint8_t free_threshold = config_.free_threshold;
   const std::uint8_t l_free = config_.l_free;
   for (int s = 0; s < n_steps; ++s) {
@@ -250,21 +255,27 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
       // Free stays free under a free update (the common case): nothing to report.
       values_[index] = v > l_free ? std::uint8_t(v - l_free) : std::uint8_t(0);
     } else {
-      updateVoxel(index, c[0], c[1], c[2], false, changes);
+      updateVoxel(index, i, j, k, false, changes);
     }
-    const int a = t_max[0] <= t_max[1] ? (t_max[0] <= t_max[2] ? 0 : 2)
-                                       : (t_max[1] <= t_max[2] ? 1 : 2);
-    t_max[a] = --remaining[a] == 0 ? kInf : t_max[a] + t_delta[a];
-    const std::uint32_t* off = offsets[std::size_t(a)];
-    const int old = c[std::size_t(a)];
-    c[std::size_t(a)] = old + step[std::size_t(a)];
-    index = index - off[old] + off[c[std::size_t(a)]];
+    if (tx <= ty && tx <= tz) {
+      tx = --rx == 0 ? kInf : tx + dtx;
+      index = index - xo[i] + xo[i + sx];
+      i += sx;
+    } else if (ty <= tz) {
+      ty = --ry == 0 ? kInf : ty + dty;
+      index = index - yo[j] + yo[j + sy];
+      j += sy;
+    } else {
+      tz = --rz == 0 ? kInf : tz + dtz;
+      index = index - zo[k] + zo[k + sz];
+      k += sz;
+    }
   }
   // Last voxel: the endpoint (hit: occupied update; miss: untouched) or the exit voxel.
   if (endpoint_inside) {
-    if (is_hit) updateVoxel(index, c[0], c[1], c[2], true, changes);
+    if (is_hit) updateVoxel(index, i, j, k, true, changes);
   } else {
-    updateVoxel(index, c[0], c[1], c[2], false, changes);
+    updateVoxel(index, i, j, k, false, changes);
   }
 }
 
