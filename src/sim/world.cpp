@@ -1,6 +1,7 @@
 #include "cinepilot/sim/world.hpp"
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -44,6 +45,30 @@ double World::corridorDistance(const std::vector<Eigen::Vector2d>& path, bool cl
 
 World::World() { field_.finalize(); }
 
+void World::checkActorPath(const Scenario& sc) const {
+  // The actor moves on the ground through its body height: the path must not cross a solid
+  // there (wires and canopies above it are fine).
+  const double body_h = sc.actor.kind == ActorKind::kCar ? 1.5 : 1.8;
+  std::vector<Eigen::Vector2d> pts = sc.actor.path;
+  if (sc.actor.loop) pts.push_back(pts.front());
+  for (std::size_t i = 0; i + 1 < pts.size(); ++i) {
+    const int n = static_cast<int>((pts[i + 1] - pts[i]).norm() / 0.25) + 1;
+    for (int k = 0; k <= n; ++k) {
+      const Eigen::Vector2d p = pts[i] + (pts[i + 1] - pts[i]) * (static_cast<double>(k) / n);
+      for (double z : {0.2, 0.5 * body_h, body_h}) {
+        for (std::size_t j = 0; j < objects_.size(); ++j) {
+          if (signedDistance(objects_[j].shape, Eigen::Vector3d(p.x(), p.y(), z)) < 0) {
+            char where[64];
+            std::snprintf(where, sizeof where, "(%.1f, %.1f)", p.x(), p.y());
+            throw std::invalid_argument("actor.path: passes through world.obstacles[" + std::to_string(j) +
+                                        "] near " + where + " (segment " + std::to_string(i) + ")");
+          }
+        }
+      }
+    }
+  }
+}
+
 void World::addObject(const Primitive& shape, Material material, int tree_index) {
   objects_.push_back({shape, material, tree_index});
   field_.add(shape);
@@ -58,6 +83,7 @@ World::World(const Scenario& sc, const Config& config)
                                   std::to_string(i) + "]");
     addObject(o.shape, materialFor(o), -1);
   }
+  checkActorPath(sc);
 
   if (sc.world.random_trees && sc.world.random_trees->count > 0) {
     const RandomTreesSpec& t = *sc.world.random_trees;

@@ -129,3 +129,20 @@ TEST(World, FieldIsTheUnionOfObjects) {
     }
   }
 }
+
+TEST(World, ActorPathThroughAnObstacleIsAnError) {
+  Scenario s = forest(1, 0);
+  s.actor.path = {{0, 25}, {40, 25}};  // through the box [20, 25] x [20, 30]
+  try {
+    World w(s);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("actor.path: passes through world.obstacles[0]", 0), 0u) << e.what();
+  }
+  // Under a wire is fine.
+  Scenario ok = forest(1, 0);
+  ok.world.obstacles.resize(2);
+  ok.world.obstacles[1].kind = ObstacleKind::kWire;
+  ok.world.obstacles[1].shape = Capsule{Eigen::Vector3d(-10, -20, 4), Eigen::Vector3d(-10, 0, 4), 0.05};
+  EXPECT_NO_THROW(World{ok});
+}

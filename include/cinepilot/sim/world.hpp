@@ -44,7 +44,9 @@ class World {
   /// (including the closing segment when the path loops) or to the drone's start.
   /// Deterministic: the same scenario gives the same world.
   /// @throws std::invalid_argument "drone.start: ..." when the drone starts inside or within
-  ///         0.5 m of an explicit obstacle.
+  ///         0.5 m of an explicit obstacle, "actor.path: passes through world.obstacles[i] ..."
+  ///         when the path (sampled every 0.25 m, at 0.2 m, half and full body height) crosses
+  ///         an explicit obstacle.
   explicit World(const Scenario& scenario) : World(scenario, Config{}) {}
   World(const Scenario& scenario, const Config& config);
 
@@ -71,6 +73,7 @@ class World {
 
  private:
   void addObject(const Primitive& shape, Material material, int tree_index);
+  void checkActorPath(const Scenario& scenario) const;
 
   PrimitiveField field_;
   std::vector<WorldObject> objects_;
