@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cinepilot/core/primitive_field.hpp"
+#include "cinepilot/planning/planner_config_yaml.hpp"
 #include "cinepilot/planning/planning_problem.hpp"
 #include "cinepilot/planning/trajectory_planner.hpp"
 
@@ -45,6 +46,7 @@ struct Options {
   unsigned seed = 7;
   double ceres_max_s = 3.0;
   bool verbose = false;
+  std::string config_path;  // optional YAML with a planner: section (n is overridden)
 };
 
 // The actor's track: a closed rectangle-ish loop; position and heading at arc length s.
@@ -230,6 +232,8 @@ bool parse(int argc, char** argv, Options* o) {
       o->ceres_every = std::stoi(value());
     } else if (a == "--ceres-max-s") {
       o->ceres_max_s = std::stod(value());
+    } else if (a == "--config") {
+      o->config_path = value();
     } else if (a == "--verbose") {
       o->verbose = true;
     } else if (a == "--seed") {
@@ -241,7 +245,7 @@ bool parse(int argc, char** argv, Options* o) {
       while (std::getline(ss, item, ',')) o->ns.push_back(std::stoi(item));
     } else if (a == "--help" || a == "-h") {
       std::cout << "planner_bench [--out FILE] [--plans N] [--ceres-every K] [--n 25,50,100,200]"
-                   " [--seed S] [--ceres-max-s S]\n";
+                   " [--seed S] [--ceres-max-s S] [--config planner.yaml] [--verbose]\n";
       return false;
     } else {
       throw std::invalid_argument("unknown argument " + a);
@@ -256,8 +260,10 @@ bool parse(int argc, char** argv, Options* o) {
 
 int main(int argc, char** argv) {
   Options opt;
+  PlannerConfig base_config;
   try {
     if (!parse(argc, argv, &opt)) return 0;
+    if (!opt.config_path.empty()) base_config = plannerConfigFromYamlFile(opt.config_path);
   } catch (const std::exception& e) {
     std::cerr << "planner_bench: " << e.what() << "\n";
     return 2;
@@ -268,7 +274,7 @@ int main(int argc, char** argv) {
   nlohmann::json runs = nlohmann::json::array();
 
   for (int n : opt.ns) {
-    PlannerConfig config;
+    PlannerConfig config = base_config;
     config.n = n;
     const auto tf = Clock::now();
     TrajectoryPlanner warm_planner(config);
@@ -403,6 +409,7 @@ int main(int argc, char** argv) {
     }
   }
   nlohmann::json out = {{"runs", runs},
+                        {"planner_config", base_config.toString()},
                         {"world", {{"trees", 150}, {"truncation_m", kTruncationM}, {"seed", opt.seed}}},
                         {"actor_speed_mps", kActorSpeedMps},
                         {"replan_period_s", kReplanPeriodS},
