@@ -56,7 +56,8 @@ int main(int argc, char** argv) {
     sim::CameraSimulator camera(K, world);
     std::vector<double> lidar_ms, render_ms, truth_ms, lidar_cpu, render_cpu;
     cv::Mat img;
-    int hits = 0, rays = 0, visible = 0;
+    int hits = 0, rays = 0, visible = 0, tight = 0;
+    double min_clearance = 1e9;
     const double dt = sc.duration_s / frames;
     for (int i = 0; i < frames; ++i) {
       actor.step(dt);
@@ -88,6 +89,9 @@ int main(int argc, char** argv) {
       for (auto h : scan.is_hit) hits += h;
       rays += static_cast<int>(scan.is_hit.size());
       visible += truth2.line_of_sight_clear ? 1 : 0;
+      const double clearance = world.clearance(eye);
+      min_clearance = std::min(min_clearance, clearance);
+      tight += clearance < 1.5 ? 1 : 0;
       if (!out.empty() && i % std::max(1, frames / 8) == 0) {
         cv::Mat shown = img.clone();
         if (truth.box_px) cv::rectangle(shown, *truth.box_px, cv::Scalar(0, 255, 255), 1);
@@ -101,6 +105,8 @@ int main(int argc, char** argv) {
     report("camera truth only", truth_ms);
     std::printf("rays/scan=%zu hit share=%.3f line of sight clear in %d/%d frames\n",
                 static_cast<size_t>(lidar.raysPerScan()), rays ? double(hits) / rays : 0.0, visible, frames);
+    std::printf("ideal viewpoint: min clearance %.2f m, closer than 1.5 m in %d/%d frames\n", min_clearance, tight,
+                frames);
     if (!out.empty()) {
       std::mt19937_64 rng(1);
       for (int k = 0; k < 8; ++k) {
