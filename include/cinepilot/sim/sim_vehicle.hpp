@@ -94,7 +94,7 @@ class SimFlightInterface final : public control::FlightInterface {
 
   bool start(std::string* error) override;
   VehicleState state() const override;
-  /// Before `start()` setpoints are refused (returns false).
+  /// Before `start()` setpoints and gimbal commands are refused (return false).
   bool sendSetpoint(const control::Setpoint& setpoint) override;
   bool sendGimbal(const GimbalAngles& gimbal) override;
   std::string name() const override { return "sim"; }
