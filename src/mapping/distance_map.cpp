@@ -43,6 +43,9 @@ std::size_t DistanceMap::memoryBytes() const {
   std::size_t bytes = cells_.capacity() * sizeof(Cell) +
                       (raise_stack_.capacity() + cleared_.capacity()) * sizeof(std::uint32_t);
   for (const auto& b : buckets_) bytes += b.capacity() * sizeof(std::uint32_t);
+  for (const auto& c : columns_) bytes += c.capacity() * sizeof(std::uint32_t);
+  bytes += column_since_.capacity() * sizeof(std::uint64_t) +
+           (x_off_.capacity() + y_off_.capacity() + z_off_.capacity()) * sizeof(std::uint32_t);
   return bytes;
 }
 

@@ -150,7 +150,7 @@ int main(int argc, char** argv) {
   app.add_option("--scans", scans, "number of LiDAR scans (10 Hz)")->check(CLI::PositiveNumber);
   app.add_flag("--skip-peers", skip_peers, "do not run OctoMap / dynamicEDT3D");
   app.add_option("--out", out_path, "also write the JSON to this file");
-  double budget_ms = 15.0, exact_radius_m = 30.0;
+  double budget_ms = 18.0, exact_radius_m = 30.0;
   app.add_option("--budget-ms", budget_ms, "distance-map time budget per scan [ms]");
   app.add_option("--exact-radius", exact_radius_m, "radius kept exact around the vehicle [m]");
   CLI11_PARSE(app, argc, argv);
