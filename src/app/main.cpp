@@ -42,6 +42,10 @@ int main(int argc, char** argv) {
   app.add_flag("--no-pictures", [&](std::int64_t) { opt.write_pictures = false; },
                "write report.json only");
   app.add_flag("--quiet", opt.quiet, "no progress lines");
+  app.add_option("--save-frames", opt.frames_dir,
+                 "save annotated camera frames (true box green, tracked box orange) here");
+  app.add_option("--save-frames-every", opt.frames_every, "save every k-th camera frame")
+      ->capture_default_str();
 
   try {
     app.parse(argc, argv);

@@ -4,10 +4,16 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <random>
 #include <stdexcept>
+#include <mutex>
+#include <optional>
 #include <thread>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "cinepilot/control/dji_vehicle.hpp"
 #include "cinepilot/control/trajectory_follower.hpp"
@@ -52,12 +58,67 @@ struct FrameMsg {
   Eigen::Vector3d camera_W = Eigen::Vector3d::Zero();
   double body_yaw_rad = 0;
 };
-struct Tick {
-  double t_s = 0;
-};
 struct PlannedTrajectory {
   Trajectory trajectory;
   Eigen::Vector3d q0_W = Eigen::Vector3d::Zero();
+};
+// A planner or control tick. The simulator captures the shared inputs (latest snapshots and
+// the vehicle state) at the tick boundary, while every stage is idle in lock-step mode, so a
+// stage's result never depends on how the threads were scheduled.
+struct Tick {
+  double t_s = 0;
+  VehicleState state;
+  std::shared_ptr<const ActorForecast> forecast;
+  std::shared_ptr<const mapping::DistanceMap> map;
+  std::shared_ptr<const PlannedTrajectory> trajectory;
+};
+
+// Wraps a FlightInterface so that commands sent during tick k reach the vehicle at the start of
+// tick k+1 (`latch()`), and `state()` returns the state captured at the tick boundary. The
+// simulator integrates the vehicle while the stages run, so this is what keeps lock-step runs
+// deterministic; it adds one simulator step (10 ms by default) of command latency.
+class LatchedFlight final : public control::FlightInterface {
+ public:
+  explicit LatchedFlight(control::FlightInterface& inner) : inner_(inner) {}
+  bool start(std::string* error) override { return inner_.start(error); }
+  VehicleState state() const override {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    return state_;
+  }
+  bool sendSetpoint(const control::Setpoint& sp) override {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    setpoint_ = sp;
+    return true;
+  }
+  bool sendGimbal(const GimbalAngles& g) override {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    gimbal_ = g;
+    return true;
+  }
+  std::string name() const override { return inner_.name(); }
+  // Simulator thread, at a tick boundary: forward pending commands, capture the state.
+  VehicleState latch() {
+    std::optional<control::Setpoint> sp;
+    std::optional<GimbalAngles> g;
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      sp.swap(setpoint_);
+      g.swap(gimbal_);
+    }
+    if (sp) inner_.sendSetpoint(*sp);
+    if (g) inner_.sendGimbal(*g);
+    const VehicleState s = inner_.state();
+    const std::lock_guard<std::mutex> lock(mutex_);
+    state_ = s;
+    return s;
+  }
+
+ private:
+  control::FlightInterface& inner_;
+  mutable std::mutex mutex_;
+  VehicleState state_;
+  std::optional<control::Setpoint> setpoint_;
+  std::optional<GimbalAngles> gimbal_;
 };
 
 // An inbox is a ring plus two counters: `posted` wakes the consumer (C++20 atomic wait, a
@@ -183,6 +244,20 @@ GimbalAngles pointAt(const Eigen::Vector3d& camera_W, const Eigen::Vector3d& tar
   return g;
 }
 
+// Writes the camera frame with the true box (green) and the tracked box (orange).
+void saveAnnotatedFrame(const std::string& dir, std::size_t index, const sim::CameraFrame& frame,
+                        const FrameRecord& rec, const std::optional<cv::Rect2d>& tracked) {
+  cv::Mat img = frame.bgr.clone();
+  if (frame.truth.box_px) cv::rectangle(img, *frame.truth.box_px, cv::Scalar(0, 200, 0), 1);
+  if (tracked) cv::rectangle(img, *tracked, cv::Scalar(0, 140, 255), 2);
+  char text[128];
+  std::snprintf(text, sizeof text, "t=%.2f s  %s", rec.t_s, rec.tracked ? "tracking" : "lost");
+  cv::putText(img, text, {10, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.7, cv::Scalar(255, 255, 255), 2);
+  char name[64];
+  std::snprintf(name, sizeof name, "/frame_%05zu.jpg", index);
+  cv::imwrite(dir + name, img);
+}
+
 }  // namespace
 
 TimingStats TimingStats::of(std::vector<double> s) {
@@ -243,6 +318,12 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
         "--flight dji: the DJI adapter drives a real vehicle; cinepilot's simulated run cannot "
         "use it (run the flight build on the drone, see docs/deploy.md)");
   }
+  if (!options.frames_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(options.frames_dir, ec);
+    if (ec) throw std::invalid_argument("--save-frames: cannot create '" + options.frames_dir + "'");
+    if (options.frames_every < 1) throw std::invalid_argument("--save-frames-every must be >= 1");
+  }
   const ShotSpec shot = scenario.shot.spec;
   const RuntimeConfig& rt = config.runtime;
   const planning::PlannerConfig& pcfg = config.planner;
@@ -269,13 +350,24 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
   const Eigen::Vector3d start = scenario.drone.start_m;
   const double yaw0 = std::atan2(actor0.y() - start.y(), actor0.x() - start.x());
   sim::SimVehicle vehicle(vcfg, start, yaw0);
-  // The operator designates the actor before take-off: the gimbal starts pointed at it.
+  // The operator designates the actor before take-off: the gimbal is slewed onto it while the
+  // vehicle holds its start (the vehicle's own clock runs ahead by this settling time; the
+  // pipeline uses simulated time from zero).
   vehicle.setGimbalCommand(pointAt(start, actor0, yaw0));
-  sim::SimFlightInterface flight(vehicle);
+  {
+    control::Setpoint hold;
+    hold.position_W = start;
+    hold.yaw_rad = yaw0;
+    vehicle.setSetpoint(hold);
+    for (int i = 0; i < 200; ++i) vehicle.step(0.01);
+  }
+  sim::SimFlightInterface sim_flight(vehicle);
+  LatchedFlight flight(sim_flight);
   {
     std::string error;
     if (!flight.start(&error)) throw std::runtime_error("flight interface: " + error);
   }
+  flight.latch();
 
   std::shared_ptr<vision::Detector> detector;
   std::shared_ptr<sim::SimulatedDetector> sim_detector;
@@ -363,6 +455,7 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
   std::mt19937_64 noise_rng(scenario.world.seed + 31);
   std::uniform_real_distribution<double> uniform(-1.0, 1.0);
   double last_frame_t = -1;
+  std::optional<cv::Rect2d> last_box;
   std::thread camera_thread([&] {
     consume(frame_inbox, stop, true, &skipped_frames, [&](FrameMsg& m) {
       const sim::CameraFrame& frame = *m.frame;
@@ -403,8 +496,15 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
         rec.ground_ms = r.times_ms.ground_projection;
         rec.detector_ran = r.track.detector_ran;
         rec.tracked = r.track.valid;
+        last_box = r.track.valid ? std::optional<cv::Rect2d>(r.track.box_px) : std::nullopt;
         rec.estimate_valid = r.filter_initialised;
         rec.estimate_W = r.state.position_W;
+        log::debug("camera t={:.2f} truth_box={} track={} [{:.0f},{:.0f},{:.0f},{:.0f}] det={} "
+                   "ground={} est=({:.1f},{:.1f}) truth=({:.1f},{:.1f})",
+                   m.t_s, frame.truth.box_px.has_value(), r.track.valid, r.track.box_px.x,
+                   r.track.box_px.y, r.track.box_px.width, r.track.box_px.height,
+                   r.track.detector_ran, r.ground.has_value(), r.state.position_W.x(),
+                   r.state.position_W.y(), m.actor_truth_W.x(), m.actor_truth_W.y());
         if (r.filter_initialised) forecast = localizer.forecast(forecast_n, pcfg.dt);
         if (rec.tracked) {
           flight.sendGimbal(localizer.gimbalStep(r, m.gimbal, dt_cam).angles);
@@ -416,6 +516,9 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
         }
       }
       if (forecast) forecast_snapshot.publish(std::move(*forecast));
+      if (!options.frames_dir.empty() && result.frames.size() % options.frames_every == 0) {
+        saveAnnotatedFrame(options.frames_dir, result.frames.size(), frame, rec, last_box);
+      }
       result.frames.push_back(rec);
     });
   });
@@ -425,18 +528,16 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
     std::optional<Trajectory> previous;
     int kept = 0;
     consume(plan_inbox, stop, true, &skipped_ticks, [&](Tick& tick) {
-      const auto forecast = forecast_snapshot.load();
+      const auto& forecast = tick.forecast;
       if (!forecast || forecast->poses.size() < 2) return;
       const SignedDistanceField* field = nullptr;
-      std::shared_ptr<const mapping::DistanceMap> map;
       if (options.ground_truth_map) {
         field = &gt_field;
       } else {
-        map = map_snapshot.load();
-        if (!map) return;
-        field = map.get();
+        if (!tick.map) return;
+        field = tick.map.get();
       }
-      const VehicleState state = flight.state();
+      const VehicleState& state = tick.state;
       const ActorForecast f = rebaseForecast(*forecast, tick.t_s, pcfg.n, pcfg.dt);
       const planning::PlanResult r =
           planner.plan(state.position_W, f, shot, *field, previous ? &*previous : nullptr);
@@ -468,16 +569,11 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
   // ---- flight-control stage ---------------------------------------------------------------
   std::thread control_thread([&] {
     consume(control_inbox, stop, true, &skipped_ticks, [&](Tick& tick) {
-      const VehicleState state = flight.state();
-      const auto planned = trajectory_snapshot.load();
-      std::shared_ptr<const mapping::DistanceMap> map;
-      const SignedDistanceField* field = nullptr;
-      if (options.ground_truth_map) {
-        field = &gt_field;
-      } else {
-        map = map_snapshot.load();
-        field = map.get();
-      }
+      const VehicleState& state = tick.state;
+      const auto& planned = tick.trajectory;
+      const SignedDistanceField* field =
+          options.ground_truth_map ? static_cast<const SignedDistanceField*>(&gt_field)
+                                   : tick.map.get();
       const auto out = follower.update(tick.t_s, state, planned ? &planned->trajectory : nullptr,
                                        field, planned ? &planned->q0_W : nullptr);
       flight.sendSetpoint(out.setpoint);
@@ -500,18 +596,21 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
       double next_progress = rt.progress_period_s, next_truth = 0;
       bool inside = false;
       result.min_clearance_m = std::numeric_limits<double>::infinity();
-      for (long k = 0; k <= steps; ++k) {
-        const double t = k * dt;
-        const VehicleState vs = flight.state();
-        const sim::ActorState actor = actor_sim.state();
+
+      // Sensor data for the coming tick is produced at the end of the previous one, while the
+      // stages work, from the vehicle and actor state at that tick's time.
+      std::optional<ScanMsg> pending_scan;
+      std::optional<FrameMsg> pending_frame;
+      auto prepareSensors = [&](double t, const VehicleState& vs, const sim::ActorState& actor) {
         const Eigen::Isometry3d T_W_B = bodyPose(vs.position_W, vs.yaw_rad);
         if (t + 1e-9 >= next_lidar) {
           next_lidar += lidar_period;
           ScanMsg m;
           m.t_s = t;
           m.T_W_L = T_W_B * T_B_L;
-          m.scan = lidar_sim.scan(m.T_W_L, t);
-          scan_inbox.post(std::move(m));
+          // The actor is a solid the LiDAR sees too: the map must tolerate it moving.
+          m.scan = lidar_sim.scan(m.T_W_L, t, sim::actorShapes(actor, scenario.actor.kind));
+          pending_scan = std::move(m);
         }
         if (t + 1e-9 >= next_camera) {
           next_camera += camera_period;
@@ -525,21 +624,47 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
           m.actor_truth_yaw_rad = actor.yaw_rad;
           m.camera_W = T_W_C.translation();
           m.body_yaw_rad = vs.yaw_rad;
-          frame_inbox.post(std::move(m));
+          pending_frame = std::move(m);
         }
-        if (!options.realtime) {
-          scan_inbox.waitIdle();
-          frame_inbox.waitIdle();
+      };
+      auto waitAllIdle = [&] {
+        scan_inbox.waitIdle();
+        frame_inbox.waitIdle();
+        plan_inbox.waitIdle();
+        control_inbox.waitIdle();
+      };
+      prepareSensors(0.0, sim_flight.state(), actor_sim.state());
+
+      for (long k = 0; k <= steps; ++k) {
+        const double t = k * dt;
+        // Commands of the previous tick take effect; the state at t is captured for the stages.
+        const VehicleState vs = flight.latch();
+        const sim::ActorState actor = actor_sim.state();
+        if (pending_scan) {
+          scan_inbox.post(std::move(*pending_scan));
+          pending_scan.reset();
         }
-        if (t + 1e-9 >= next_plan) {
-          next_plan += plan_period;
-          plan_inbox.post(Tick{t});
-          if (!options.realtime) plan_inbox.waitIdle();
+        if (pending_frame) {
+          frame_inbox.post(std::move(*pending_frame));
+          pending_frame.reset();
         }
-        if (t + 1e-9 >= next_control) {
-          next_control += control_period;
-          control_inbox.post(Tick{t});
-          if (!options.realtime) control_inbox.waitIdle();
+        const bool plan_due = t + 1e-9 >= next_plan;
+        const bool control_due = t + 1e-9 >= next_control;
+        if (plan_due || control_due) {
+          Tick tick;
+          tick.t_s = t;
+          tick.state = vs;
+          tick.forecast = forecast_snapshot.load();
+          tick.map = map_snapshot.load();
+          tick.trajectory = trajectory_snapshot.load();
+          if (plan_due) {
+            next_plan += plan_period;
+            plan_inbox.post(Tick(tick));
+          }
+          if (control_due) {
+            next_control += control_period;
+            control_inbox.post(std::move(tick));
+          }
         }
         // Truth metrics on every step.
         const double clearance = world.clearance(vs.position_W);
@@ -560,14 +685,21 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
         }
         if (progress && t + 1e-9 >= next_progress) {
           next_progress += rt.progress_period_s;
-          const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+          const double wall_s =
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
           progress(t, scenario.duration_s, plan_count.load(), last_cost.load(),
                    wall_s > 0 ? t / wall_s : 0);
         }
         if (k == steps) break;
-        flight.step(dt);
+        // Integrate to t + dt and prepare that tick's sensor data while the stages work.
+        sim_flight.step(dt);
         actor_sim.step(dt);
-        if (options.realtime) wall.sleepUntil(t + dt);
+        prepareSensors(t + dt, sim_flight.state(), actor_sim.state());
+        if (options.realtime) {
+          wall.sleepUntil(t + dt);
+        } else {
+          waitAllIdle();
+        }
       }
     } catch (...) {
       sim_error = std::current_exception();

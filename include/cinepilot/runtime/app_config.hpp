@@ -58,6 +58,8 @@ struct RunOptions {
   std::string flight = "sim";           ///< sim | dji
   bool write_pictures = true;
   bool quiet = false;                   ///< no progress lines
+  std::string frames_dir;               ///< if set, annotated camera frames are saved here
+  int frames_every = 1;                 ///< save every k-th camera frame
 };
 
 }  // namespace cinepilot::runtime
