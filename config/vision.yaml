@@ -53,10 +53,10 @@ vision:
   heading:
     velocity_min_speed_mps: 0.4
     velocity_min_sigma_rad: 0.05
-    cnn: false                    # true needs models/heading_cnn.onnx (tools/heading)
-    cnn_model_path: models/heading_cnn.onnx
-    cnn_input_size_px: 64
-    cnn_context: 1.2
+    cnn: false                    # the trained network (see docs/vision.md)
+    cnn_model_path: tools/heading/heading_cnn.onnx
+    cnn_input_size_px: 32
+    cnn_context: 1.25
     cnn_sigma_deg: 28.6           # or cnn_sigma_rad
     cnn_min_box_height_px: 16
   gimbal:

@@ -55,9 +55,10 @@ class VelocityHeadingEstimator : public HeadingEstimator {
 };
 
 struct CnnHeadingConfig {
-  std::string model_path = "models/heading_cnn.onnx";
-  int input_size_px = 64;          ///< square crop side fed to the network
-  double context = 1.2;            ///< crop = box enlarged by this factor, square, centred
+  /// Trained by tools/heading/train_heading.py on simulator-rendered crops (docs/vision.md).
+  std::string model_path = "tools/heading/heading_cnn.onnx";
+  int input_size_px = 32;          ///< square crop side fed to the network (as trained)
+  double context = 1.25;           ///< crop = box enlarged by this factor, square, centred
   double sigma_rad = 0.5;          ///< reported sigma (set from held-out error, docs/vision.md)
   double min_box_height_px = 16;   ///< smaller boxes get no estimate
 };
