@@ -1,6 +1,8 @@
 // cinepilot: parse the command line, load the configuration and the scenario, run the
 // pipeline, write the report. Everything else lives in the libraries.
+#include <atomic>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -11,6 +13,14 @@
 #include "cinepilot/runtime/pipeline.hpp"
 #include "cinepilot/runtime/systemd_notify.hpp"
 #include "cinepilot/sim/scenario.hpp"
+
+namespace {
+// The one piece of global state: a signal handler can only reach a global. SIGTERM (systemd
+// stop) and SIGINT (Ctrl-C) end the run at the next simulator step; the report is still
+// written.
+std::atomic<bool> g_stop_requested{false};
+extern "C" void onStopSignal(int) { g_stop_requested.store(true); }
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace cinepilot;
@@ -62,6 +72,9 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (tilt_deg) opt.shot_tilt_rad = *tilt_deg * M_PI / 180.0;
+  opt.stop_requested = &g_stop_requested;
+  std::signal(SIGTERM, onStopSignal);
+  std::signal(SIGINT, onStopSignal);
 
   try {
     const runtime::AppConfig config =
@@ -79,7 +92,6 @@ int main(int argc, char** argv) {
     runtime::ProgressFn progress;
     if (!opt.quiet) {
       progress = [](double t, double total, std::size_t plans, double cost, double rtf) {
-        runtime::notifyWatchdog();
         std::fprintf(stderr, "[cinepilot] t = %6.1f / %.0f s  plans %5zu  cost %9.3f  %.1fx real time\n",
                      t, total, plans, cost, rtf);
       };

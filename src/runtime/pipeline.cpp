@@ -25,6 +25,7 @@
 #include "cinepilot/runtime/clock.hpp"
 #include "cinepilot/runtime/snapshot.hpp"
 #include "cinepilot/runtime/spsc_ring.hpp"
+#include "cinepilot/runtime/systemd_notify.hpp"
 #include "cinepilot/sim/actor_simulator.hpp"
 #include "cinepilot/sim/camera_simulator.hpp"
 #include "cinepilot/sim/lidar_simulator.hpp"
@@ -406,6 +407,12 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
   std::atomic<bool> stop{false};
   std::atomic<std::uint64_t> skipped_frames{0}, skipped_ticks{0};
 
+  // Liveness for the systemd watchdog: each stage beats (wall time) after each message.
+  enum Stage : std::size_t { kSimStage, kLidarStage, kCameraStage, kPlannerStage, kControlStage };
+  StageHeartbeats heartbeats({"simulator", "lidar", "camera", "planner", "control"});
+  WallClock supervisor_clock;
+  auto beat = [&](Stage s) { heartbeats.beat(s, supervisor_clock.now()); };
+
   RunResult result;
   result.map_mode = options.ground_truth_map ? "ground-truth" : "online";
   result.actor_mode = options.ground_truth_actor ? "ground-truth" : "vision";
@@ -447,6 +454,7 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
         last_publish = m.t_s;
       }
       result.scans.push_back(rec);
+      beat(kLidarStage);
     });
   });
 
@@ -520,6 +528,7 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
         saveAnnotatedFrame(options.frames_dir, result.frames.size(), frame, rec, last_box);
       }
       result.frames.push_back(rec);
+      beat(kCameraStage);
     });
   });
 
@@ -528,6 +537,7 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
     std::optional<Trajectory> previous;
     int kept = 0;
     consume(plan_inbox, stop, true, &skipped_ticks, [&](Tick& tick) {
+      beat(kPlannerStage);
       const auto& forecast = tick.forecast;
       if (!forecast || forecast->poses.size() < 2) return;
       const SignedDistanceField* field = nullptr;
@@ -577,6 +587,7 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
       const auto out = follower.update(tick.t_s, state, planned ? &planned->trajectory : nullptr,
                                        field, planned ? &planned->q0_W : nullptr);
       flight.sendSetpoint(out.setpoint);
+      beat(kControlStage);
     });
   });
 
@@ -690,7 +701,14 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
           progress(t, scenario.duration_s, plan_count.load(), last_cost.load(),
                    wall_s > 0 ? t / wall_s : 0);
         }
+        beat(kSimStage);
         if (k == steps) break;
+        if (options.stop_requested && options.stop_requested->load()) {
+          log::warn("stop requested at t = {:.2f} s: ending the run", t);
+          result.duration_s = t;
+          result.stopped_early = true;
+          break;
+        }
         // Integrate to t + dt and prepare that tick's sensor data while the stages work.
         sim_flight.step(dt);
         actor_sim.step(dt);
@@ -706,7 +724,25 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
     }
   });
 
-  sim_thread.join();
+  // Supervise: pet the systemd watchdog (if enabled) while every stage keeps beating.
+  {
+    WatchdogPinger pinger(heartbeats, watchdogInterval(), /*max_stage_age_s=*/10.0);
+    std::atomic<bool> finished{false};
+    std::thread waiter([&] {
+      sim_thread.join();
+      finished.store(true);
+      finished.notify_all();
+    });
+    while (!finished.load() && pinger.period_s()) {
+      if (pinger.poll(supervisor_clock.now()) == WatchdogPinger::Poll::kWithheld) {
+        log::warn("watchdog withheld: stage '{}' has not made progress",
+                  heartbeats.name(*pinger.lastStaleStage()));
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    }
+    finished.wait(false);
+    waiter.join();
+  }
   // Let the stages drain, then stop them.
   scan_inbox.waitIdle();
   frame_inbox.waitIdle();
@@ -723,7 +759,7 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
   control_thread.join();
   if (sim_error) std::rethrow_exception(sim_error);
 
-  result.duration_s = scenario.duration_s;
+  if (!result.stopped_early) result.duration_s = scenario.duration_s;
   result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   if (auto f = forecast_snapshot.load()) result.last_forecast = *f;
   // Border cells of the final online map, for the top-down picture (every voxel is checked

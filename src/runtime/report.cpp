@@ -255,6 +255,7 @@ std::string writeReport(const RunResult& r, const sim::Scenario& scenario, const
   json j;
   j["scenario"] = scenario.source;
   j["duration_s"] = r.duration_s;
+  j["stopped_early"] = r.stopped_early;
   j["shot"] = {{"type", scenario.shot.type}, {"rho_m", scenario.shot.spec.rho},
                {"phi_rad", scenario.shot.spec.phi}, {"theta_rad", scenario.shot.spec.theta}};
   if (options.shot_type) j["shot"]["type"] = *options.shot_type;

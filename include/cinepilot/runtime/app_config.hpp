@@ -4,6 +4,7 @@
 /// the command line. Files are read here, in runtime, and nowhere else: each module's section
 /// is handed to that module's own YAML loader, which names the bad key on error.
 
+#include <atomic>
 #include <optional>
 #include <string>
 
@@ -60,6 +61,9 @@ struct RunOptions {
   bool quiet = false;                   ///< no progress lines
   std::string frames_dir;               ///< if set, annotated camera frames are saved here
   int frames_every = 1;                 ///< save every k-th camera frame
+  /// When set and it becomes true (e.g. from a SIGTERM handler), the run ends at the next
+  /// simulator step and the report covers the time flown so far. Borrowed; may be null.
+  const std::atomic<bool>* stop_requested = nullptr;
 };
 
 }  // namespace cinepilot::runtime

@@ -76,7 +76,8 @@ struct TruthSample {
 
 /// Everything a run produced: records from every stage plus the final map and forecast.
 struct RunResult {
-  double duration_s = 0;
+  double duration_s = 0;      ///< [s] simulated time covered (shorter if stopped early)
+  bool stopped_early = false; ///< a stop request (SIGTERM/SIGINT) ended the run
   double wall_s = 0;
   std::vector<PlanRecord> plans;
   std::vector<FrameRecord> frames;
