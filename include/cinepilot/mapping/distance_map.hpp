@@ -23,12 +23,12 @@ namespace cinepilot::mapping {
 /// distances to a real border voxel: never below the exact value, and at most a small fraction
 /// of a voxel above it (tests check <= 0.5 voxel against brute force after every update).
 ///
-/// Memory: 4 bytes per voxel (offset to the nearest border voxel 3, flags 1), i.e. 27 MB at
+/// Memory: 4 bytes per voxel (offset to the nearest border voxel 3, flags 1), i.e. 26 MiB at
 /// the default 250 x 250 x 100 (padded to 8x8x8 bricks), plus the wavefront queues.
 ///
 /// Thread safety: `update` / `reset` write; every other method is const and safe to call from
 /// several threads while no writer runs. The planner can poll `version()` to see that the map
-/// changed and take a copy (the copy constructor copies the dense array: 27 MB, a few ms at
+/// changed and take a copy (the copy constructor copies the dense array: 26 MiB; docs/mapping.md has the measured time at
 /// the default size) to plan on a stable snapshot.
 class DistanceMap : public SignedDistanceField {
  public:

@@ -124,9 +124,9 @@ struct VoxelChanges {
   }
 };
 
-/// Dense occupancy grid over a GridSpec, one byte per voxel (6.25 MB at the default
-/// 250 x 250 x 100). Not thread-safe: one writer; readers must not run concurrently with
-/// `integrate*`. Copyable (copies the voxel array) and movable.
+/// Dense occupancy grid over a GridSpec, one byte per voxel in 8x8x8 bricks (6.5 MiB at the
+/// default 250 x 250 x 100). Not thread-safe: one writer; readers must not run concurrently
+/// with `integrate*`. Copyable (copies the voxel array) and movable.
 class OccupancyGrid {
  public:
   /// Update values and state thresholds (DESIGN.md section 2; defaults in docs/mapping.md).

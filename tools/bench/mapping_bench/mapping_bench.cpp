@@ -201,7 +201,7 @@ int main(int argc, char** argv) {
   std::size_t total_rays = 0;
   double grid_total_ms = 0;
   std::size_t mapping_bytes = 0;
-  double near_max_err = 0, final_max_err = 0;
+  double near_max_err = 0, final_max_err = 0, snapshot_copy_ms = 0;
   {
     cm::OccupancyGrid grid(config.grid, config.occupancy);
     cm::DistanceMap map(config.grid, config.truncation_m);
@@ -248,6 +248,16 @@ int main(int argc, char** argv) {
                     (changes.became_free.capacity() + changes.became_border.capacity() +
                      changes.stopped_border.capacity() + changes.left_free.capacity()) *
                         sizeof(Eigen::Vector3i);
+    {  // cost of a planner snapshot (copy construction), median of 5
+      std::vector<double> copy_ms;
+      for (int r = 0; r < 5; ++r) {
+        auto tc = Clock::now();
+        const cm::DistanceMap snapshot(map);
+        copy_ms.push_back(msSince(tc));
+        if (snapshot.version() != map.version()) std::cerr << "copy mismatch\n";
+      }
+      snapshot_copy_ms = median(copy_ms);
+    }
     map.update(grid, cm::VoxelChanges{});  // drain, then check the whole neighbourhood
     final_max_err = checkNear(grid, map, poseAt(scans - 1).translation(), 60.0);
   }
@@ -317,6 +327,7 @@ int main(int argc, char** argv) {
   j["rays_per_s"] = double(total_rays) / (grid_total_ms / 1000.0);
   j["peak_rss_mb"] = ours_peak_rss_mb;
   j["mapping_memory_mb"] = double(mapping_bytes) / (1024.0 * 1024.0);
+  j["snapshot_copy_ms"] = snapshot_copy_ms;
   j["changed_voxels_per_scan"] = {{"median", median(changed_voxels)}, {"max", maxOf(changed_voxels)},
                                   {"first", changed_voxels.front()}};
   j["border_changes_per_scan"] = {{"median", median(border_changes)}, {"max", maxOf(border_changes)},
