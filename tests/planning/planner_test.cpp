@@ -163,6 +163,32 @@ TEST(TrajectoryPlanner, WallOfSpheresKeepsPositiveClearanceAlongSegments) {
   EXPECT_TRUE(r.path_certified_clear);
 }
 
+TEST(TrajectoryPlanner, DoesNotThreadNarrowHolesInAWall) {
+  // Unit spheres 1.5 m apart leave 6 cm holes between four neighbours. The default obstacle
+  // weight goes around the wall; lambda_obstacle = 20 squeezes through a hole (printed, the
+  // reason for the default of 50; see docs/planning.md).
+  PrimitiveField field;
+  for (double x = -4.5; x <= 4.5; x += 1.5)
+    for (double z = 1; z <= 7; z += 1.5) field.add(Sphere{Eigen::Vector3d(x, 14, z), 1.0});
+  field.finalize();
+  const Eigen::Vector3d start(0.5, 20, 3.5);
+  const ActorForecast forecast = staticActor(100, Eigen::Vector3d(0, 0, kActorZ));
+  for (double lambda : {PlannerConfig{}.lambda_obstacle, 20.0}) {
+    PlannerConfig config;
+    config.lambda_obstacle = lambda;
+    TrajectoryPlanner planner(config);
+    const PlanResult r = planner.plan(start, forecast, ShotSpec::preset("left"), field);
+    ASSERT_NE(r.status, PlanStatus::InvalidInput) << r.message;
+    std::printf("lambda_obstacle %.0f: min clearance %.3f m, certified %d\n", lambda,
+                r.min_clearance_m, r.path_certified_clear);
+    if (lambda == PlannerConfig{}.lambda_obstacle) {
+      EXPECT_GT(r.min_clearance_m, 0.5);
+      EXPECT_TRUE(r.path_certified_clear);
+      expectPathClear(field, start, r.trajectory.waypoints);
+    }
+  }
+}
+
 TEST(TrajectoryPlanner, AvoidsOcclusionByAColumn) {
   // A column on the line of sight between the actor and its ideal (left) viewpoint.
   PrimitiveField field;
