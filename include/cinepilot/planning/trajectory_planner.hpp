@@ -124,8 +124,8 @@ struct PlanResult {
   /// [ms] CPU time of the calling thread spent in plan() (solve_ms is wall time; the two
   /// differ when the machine is loaded).
   double solve_cpu_ms = 0;
-  /// One entry at the initial guess and one after every accepted step (and at the restart
-  /// point): the convergence history, for benchmarks.
+  /// One entry at the initial guess and one after every accepted step (restart-probe steps
+  /// included, so it is not monotone when a probe ran): the convergence history.
   struct TracePoint {
     double wall_ms = 0;  ///< [ms] wall time since plan() began
     double cpu_ms = 0;   ///< [ms] thread CPU time since plan() began
@@ -150,7 +150,8 @@ struct PlanInputs {
 ///
 /// Reads the forecast, shot and map given to `plan()` (borrowed for the call only) and keeps
 /// a cached CHOLMOD factor of M plus scratch buffers between calls, so `plan()` is not const:
-/// use one TrajectoryPlanner per thread. Move-only.
+/// use one TrajectoryPlanner per thread. Move-only; a moved-from planner may only be
+/// destroyed or assigned to.
 ///
 /// Each call: validate -> build actor poses at t_i = forecast.t0 + i*dt and the ideal
 /// viewpoints -> initial guess (warm start or hover at the start) -> iterate
@@ -161,8 +162,8 @@ struct PlanInputs {
 /// a second descent from the obstacle-free optimum (see restart_from_quadratic_optimum).
 ///
 /// Cost: one bulk map query of n * (obstacle_samples_per_segment + occlusion_samples)
-/// points per evaluation (1800 for the defaults), one CHOLMOD solve (3 columns) per
-/// iteration; no heap allocation inside the iteration loop.
+/// points per evaluation (1800 for the defaults), two banded triangular solves with the
+/// CHOLMOD factor (3 columns) per iteration; no heap allocation inside the iteration loop.
 class TrajectoryPlanner {
  public:
   /// @throws std::invalid_argument with `config.validate()`'s message if the config is bad.
@@ -195,7 +196,8 @@ class TrajectoryPlanner {
   ///        max_warm_start_age_s or in the future. Cold start: every waypoint at `start`.
   /// @return InvalidInput with a message (and no waypoints) for a bad forecast, shot or
   ///        start (non-finite; or outside the map, i.e. negative distance with zero gradient,
-  ///        which is how the DistanceMap reads unmapped space); otherwise finite waypoints.
+  ///        which is how the DistanceMap reads unmapped space), or a map that returns a
+  ///        non-finite distance at the start or initial guess; otherwise finite waypoints.
   ///        A start inside an obstacle is planned (best escape) and flagged.
   PlanResult plan(const Eigen::Vector3d& start, const ActorForecast& forecast,
                   const ShotSpec& shot, const SignedDistanceField& map,
