@@ -57,7 +57,7 @@ vision:
     cnn_model_path: tools/heading/heading_cnn.onnx
     cnn_input_size_px: 32
     cnn_context: 1.25
-    cnn_sigma_deg: 28.6           # or cnn_sigma_rad
+    cnn_sigma_deg: 17.19          # or cnn_sigma_rad
     cnn_min_box_height_px: 16
   gimbal:
     desired_u: 0.5

@@ -8,3 +8,10 @@ foreach(name detector tracker ground_projector actor_filter gimbal localizer con
   cinepilot_add_test(vision ${name} LIBS cinepilot::vision TIMEOUT 120)
   target_compile_definitions(vision_${name}_test PRIVATE ${_vision_defs})
 endforeach()
+
+# The heading network is evaluated on crops the simulator renders (tests may use sim; the
+# vision library itself does not depend on it).
+if(TARGET cinepilot_sim)
+  cinepilot_add_test(vision heading LIBS cinepilot::vision cinepilot::sim TIMEOUT 120)
+  target_compile_definitions(vision_heading_test PRIVATE ${_vision_defs})
+endif()

@@ -1,5 +1,6 @@
 // ActorFilter on simulated walks and drives with seeded noise.
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include <Eigen/Dense>
@@ -78,6 +79,8 @@ TEST(ActorFilterTest, StraightFortyMetreWalkPathLengthWithinTwoPercent) {
     const auto est = runFilter(f, truth, rng, &L);
     const double ratio = L / pathLength(truth);
     mean_ratio += ratio / 8;
+    std::printf("[ filter ] straight walk seed %u: %.2f m estimated for %.2f m (%+.1f %%)\n", seed, L,
+                pathLength(truth), 100 * (ratio - 1));
     // Each run within 2.5 %, the mean of the 8 runs within 1 % (see docs/vision.md).
     EXPECT_NEAR(ratio, 1.0, 0.025) << "seed " << seed << " length " << L;
     EXPECT_NEAR((est.back() - est.front()).norm() / len, 1.0, 0.03);
@@ -101,6 +104,8 @@ TEST(ActorFilterTest, EighteenMetreCircleDiameterWithinTwoPercent) {
     double L = 0;
     const auto est = runFilter(f, truth, rng, &L);
     const double D = fittedDiameter(est);
+    std::printf("[ filter ] circle seed %u: diameter %.2f m (truth 18 m), path %.2f m of %.2f m\n",
+                seed, D, L, pathLength(truth));
     EXPECT_NEAR(D / 18.0, 1.0, 0.02) << "seed " << seed << " diameter " << D;
     EXPECT_NEAR(L / pathLength(truth), 1.0, 0.03) << "seed " << seed << " length " << L;
   }
@@ -138,6 +143,8 @@ TEST(ActorFilterTest, TwoSecondForecastBeatsConstantPosition) {
   }
   err_kf /= count;
   err_const /= count;
+  std::printf("[ filter ] 2 s forecast error: CV KF %.2f m, constant position %.2f m\n", err_kf,
+              err_const);
   EXPECT_LT(err_kf, 0.6 * err_const) << "kf " << err_kf << " m, constant " << err_const << " m";
 }
 
@@ -172,6 +179,8 @@ TEST(ActorFilterTest, CtrvTracksATurningCarBetterThanConstantVelocity) {
     }
   }
   const ActorState s = ctrv.state();
+  std::printf("[ filter ] car on a 30 m circle: 2 s forecast error CTRV %.2f m, CV %.2f m; yaw "
+              "rate %.3f rad/s (truth %.3f)\n", e_ctrv / count, e_cv / count, s.yaw_rate_radps, w);
   EXPECT_NEAR(s.yaw_rate_radps, w, 0.3 * w);
   EXPECT_NEAR(s.velocity_W.norm(), v, 0.5);
   const double yaw_true = w * 269 * kDt;

@@ -59,7 +59,9 @@ struct CnnHeadingConfig {
   std::string model_path = "tools/heading/heading_cnn.onnx";
   int input_size_px = 32;          ///< square crop side fed to the network (as trained)
   double context = 1.25;           ///< crop = box enlarged by this factor, square, centred
-  double sigma_rad = 0.5;          ///< reported sigma (set from held-out error, docs/vision.md)
+  /// Reported sigma: held-out median error 4 deg, p90 13 deg, 3 % beyond 45 deg (front/back
+  /// confusions), docs/vision.md; 0.3 rad keeps those tails from dominating the fusion.
+  double sigma_rad = 0.3;
   double min_box_height_px = 16;   ///< smaller boxes get no estimate
 };
 
