@@ -134,11 +134,19 @@ int main(int argc, char** argv) {
         ++total;
         if (!box) {
           ++failures;
-          t.init(clip[i], d.box_px);  // keep timing a live tracker
+          // Keep timing a live tracker: restart on this frame's best-overlapping detection.
+          cv::Rect2d restart = d.box_px;
+          double best = 0;
+          for (const cv_::Detection& e : dets[i]) {
+            const double o = cv_::iou(e.box_px, d.box_px);
+            if (o > best) best = o, restart = e.box_px;
+          }
+          t.init(clip[i], restart);
         }
       }
     }
     json j = summary(s);
+    // Fraction of updates on which the tracker reported failure (it is then restarted).
     j["reported_failure_fraction"] = total ? static_cast<double>(failures) / total : 0.0;
     std::cerr << "[vision_bench] tracking " << name << "\n";
     return j;
