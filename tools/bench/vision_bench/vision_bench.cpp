@@ -129,16 +129,18 @@ int main(int argc, char** argv) {
       if (d.class_id != 0 || d.box_px.height < 50) continue;
       cv_::BoxTracker t(c);
       t.init(clip[0], d.box_px);
+      cv::Rect2d last = d.box_px;
       for (size_t i = 1; i < clip.size(); ++i) {
         const auto box = s.time([&] { return t.update(clip[i]); });
         ++total;
+        if (box) last = *box;
         if (!box) {
           ++failures;
           // Keep timing a live tracker: restart on this frame's best-overlapping detection.
-          cv::Rect2d restart = d.box_px;
+          cv::Rect2d restart = last;
           double best = 0;
           for (const cv_::Detection& e : dets[i]) {
-            const double o = cv_::iou(e.box_px, d.box_px);
+            const double o = cv_::iou(e.box_px, last);
             if (o > best) best = o, restart = e.box_px;
           }
           t.init(clip[i], restart);
