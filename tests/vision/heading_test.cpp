@@ -9,6 +9,8 @@
 #include "cinepilot/core/frames.hpp"
 #include "cinepilot/sim/camera_simulator.hpp"
 #include "cinepilot/sim/scenario.hpp"
+#include "cinepilot/sim/simulated_detector.hpp"
+#include "cinepilot/vision/actor_localizer.hpp"
 #include "cinepilot/sim/world.hpp"
 #include "cinepilot/vision/ground_projector.hpp"
 #include "cinepilot/vision/heading_estimator.hpp"
@@ -135,6 +137,58 @@ TEST_F(CnnHeadingModelTest, WorldYawFromAFullRenderedFrame) {
     }
   }
   EXPECT_GE(ok, 2) << ok << " of " << n;
+}
+
+}  // namespace
+}  // namespace cinepilot::vision
+
+namespace cinepilot::vision {
+namespace {
+
+TEST(ActorLocalizerSimTest, RenderedWalkWithSimulatedDetectorKcfAndCnnHeading) {
+  // The camera-thread path on rendered frames: the simulator's SimulatedDetector, KCF between
+  // detections, ground projection, CV filter, velocity + CNN heading fused.
+  ASSERT_TRUE(std::filesystem::exists(headingModel()));
+  const sim::World world;  // flat ground, nothing in the way
+  const CameraModel cam = CameraModel::fromHorizontalFov(960, 540, 1.2);
+  sim::CameraSimulator camera(cam, world);
+  auto detector = std::make_shared<sim::SimulatedDetector>(sim::DetectorSpec{}, 21);
+  ActorLocalizerConfig cfg;
+  cfg.use_cnn_heading = true;
+  cfg.cnn_heading.model_path = headingModel();
+  ActorLocalizer loc(cfg, cam, detector);
+  const double yaw = 0.6, speed = 1.3;
+  const Eigen::Vector3d eye(0, -12, 7);
+  int valid = 0, cnn = 0;
+  FrameResult r;
+  sim::ActorState a;
+  for (int k = 0; k < 60; ++k) {
+    const double t = 0.1 * k;
+    a.position_W = Eigen::Vector3d(8 + speed * t * std::cos(yaw), speed * t * std::sin(yaw), 0.9);
+    a.yaw_rad = yaw;
+    a.speed_mps = speed;
+    a.gait_phase_rad = 5 * t;
+    const Eigen::Isometry3d T = sim::CameraSimulator::lookAt(eye, a.position_W);
+    const sim::CameraFrame f = camera.render(T, a, sim::ActorKind::kPerson, t);
+    detector->setTruth(f.truth.detectable ? f.truth.box_px : std::nullopt, 0);
+    r = loc.process(f.bgr, t, T);
+    valid += r.track.valid;
+    cnn += r.heading_cnn.has_value();
+  }
+  std::printf("[ localizer ] rendered walk: %d/60 valid boxes, %d CNN headings, final position "
+              "error %.2f m, yaw error %.1f deg\n",
+              valid, cnn, (r.state.position_W - a.position_W.head<2>()).norm(),
+              absAngleDeg(r.state.yaw_rad - yaw));
+  EXPECT_GE(valid, 45);
+  EXPECT_GE(cnn, 30);
+  ASSERT_TRUE(r.filter_initialised);
+  EXPECT_LT((r.state.position_W - a.position_W.head<2>()).norm(), 1.0);
+  EXPECT_LT(absAngleDeg(r.state.yaw_rad - yaw), 20.0);
+  EXPECT_LT(r.state.yaw_sigma_rad, 0.2);
+  const ActorForecast fc = loc.forecast(20, 0.1);
+  ASSERT_EQ(fc.poses.size(), 21u);
+  const Eigen::Vector2d truth_2s = a.position_W.head<2>() + 2.0 * speed * Eigen::Vector2d(std::cos(yaw), std::sin(yaw));
+  EXPECT_LT((fc.poses[20].head<2>() - truth_2s).norm(), 1.5);
 }
 
 }  // namespace
