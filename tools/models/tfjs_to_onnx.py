@@ -438,8 +438,13 @@ class Converter:
         if act == "Relu":
             self.emit("Relu", [x.name], [out])
         elif act == "Relu6":
-            self.emit("Clip", [x.name, self.const_input(np.array(0, np.float32)),
-                               self.const_input(np.array(6, np.float32))], [out])
+            # relu6(x) = relu(x) - relu(x - 6): OpenCV 4.6 cannot import opset-11 Clip (min/max
+            # as inputs), but handles Relu, Add and Sub.
+            r0, shifted, r6 = self.fresh("relu6_a"), self.fresh("relu6_s"), self.fresh("relu6_b")
+            self.emit("Relu", [x.name], [r0])
+            self.emit("Add", [x.name, self.const_input(np.array([-6.0], np.float32))], [shifted])
+            self.emit("Relu", [shifted], [r6])
+            self.emit("Sub", [r0, r6], [out])
         elif act == "Sigmoid":
             self.emit("Sigmoid", [x.name], [out])
         elif act == "LeakyRelu":
