@@ -3,7 +3,7 @@
 # the main config file. Unknown keys and bad values are errors that name the key.
 vision:
   detector:
-    type: nanodet                 # nanodet | hog
+    type: nanodet                 # nanodet | centernet | hog
     model_path: models/nanodet_m416_coco.onnx   # bash tools/models/fetch_models.sh
     input_size_px: 416
     score_threshold: 0.35
@@ -11,6 +11,11 @@ vision:
     max_detections: 100
     classes: [person, bicycle, car, motorcycle]   # COCO names or ids
     allow_hog_fallback: false     # no model -> OpenCV's HOG people detector
+    centernet:                    # MobileNetV3-CenterNet (type: centernet)
+      model_path: models/centernet_mbv3_512_coco.onnx
+      score_threshold: 0.3
+      nms_iou_threshold: 0.5
+      max_detections: 100
     hog:
       upscale: 1.0
       hit_threshold: 0.0

@@ -209,6 +209,118 @@ std::vector<Detection> DnnDetector::detect(const cv::Mat& bgr) {
 }
 
 // ------------------------------------------------------------------------------------------
+// CenterNetDetector
+// ------------------------------------------------------------------------------------------
+
+namespace {
+constexpr int kCenterNetInput = 512;
+constexpr int kCenterNetStride = 4;
+}  // namespace
+
+struct CenterNetDetector::Impl {
+  cv::dnn::Net net;
+  cv::Mat resized, blob;
+};
+
+CenterNetDetector::CenterNetDetector(const CenterNetDetectorConfig& config)
+    : config_(config), impl_(new Impl) {
+  std::error_code ec;
+  if (config_.model_path.empty() || !std::filesystem::is_regular_file(config_.model_path, ec)) {
+    throw std::runtime_error(missingModelMessage(config_.model_path));
+  }
+  try {
+    impl_->net = cv::dnn::readNetFromONNX(config_.model_path);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error("detector model '" + config_.model_path +
+                             "' does not load in OpenCV (" + e.what() +
+                             "); re-create it with `bash tools/models/fetch_models.sh --force`");
+  }
+  impl_->net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+  impl_->net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+}
+
+CenterNetDetector::~CenterNetDetector() = default;
+
+std::vector<Detection> CenterNetDetector::decode(const cv::Mat& heatmap, const cv::Mat& ltrb,
+                                                 cv::Size image_size, double score_threshold,
+                                                 const std::vector<int>& class_ids) {
+  constexpr int g = kCenterNetInput / kCenterNetStride;
+  if (heatmap.total() != static_cast<size_t>(g) * g * kNumClasses ||
+      ltrb.total() != static_cast<size_t>(g) * g * 4) {
+    throw std::invalid_argument("CenterNetDetector::decode: unexpected output sizes");
+  }
+  std::vector<char> keep(kNumClasses, class_ids.empty() ? 1 : 0);
+  for (int c : class_ids) {
+    if (c >= 0 && c < kNumClasses) keep[static_cast<size_t>(c)] = 1;
+  }
+  const float* hp = heatmap.ptr<float>();
+  const float* bp = ltrb.ptr<float>();
+  auto at = [&](int y, int x, int c) { return hp[(static_cast<size_t>(y) * g + x) * kNumClasses + c]; };
+  const double sx = static_cast<double>(image_size.width) / kCenterNetInput;
+  const double sy = static_cast<double>(image_size.height) / kCenterNetInput;
+  std::vector<Detection> dets;
+  for (int y = 0; y < g; ++y) {
+    for (int x = 0; x < g; ++x) {
+      for (int c = 0; c < kNumClasses; ++c) {
+        if (!keep[static_cast<size_t>(c)]) continue;
+        const float s = at(y, x, c);
+        if (s < score_threshold) continue;
+        bool peak = true;  // 3x3 max-pool test (CenterNet's NMS)
+        for (int dy = -1; dy <= 1 && peak; ++dy) {
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int yy = y + dy, xx = x + dx;
+            if ((dy || dx) && yy >= 0 && yy < g && xx >= 0 && xx < g && at(yy, xx, c) > s) {
+              peak = false;
+              break;
+            }
+          }
+        }
+        if (!peak) continue;
+        const float* d = bp + (static_cast<size_t>(y) * g + x) * 4;
+        const double cx = x * kCenterNetStride, cy = y * kCenterNetStride;
+        const double x0 = std::clamp(cx - d[0], 0.0, double(kCenterNetInput));
+        const double y0 = std::clamp(cy - d[1], 0.0, double(kCenterNetInput));
+        const double x1 = std::clamp(cx + d[2], 0.0, double(kCenterNetInput));
+        const double y1 = std::clamp(cy + d[3], 0.0, double(kCenterNetInput));
+        if (!(x1 > x0) || !(y1 > y0)) continue;
+        Detection det;
+        det.box_px = cv::Rect2d(x0 * sx, y0 * sy, (x1 - x0) * sx, (y1 - y0) * sy);
+        det.class_id = c;
+        det.score = s;
+        dets.push_back(det);
+      }
+    }
+  }
+  return dets;
+}
+
+std::vector<Detection> CenterNetDetector::detect(const cv::Mat& bgr) {
+  if (bgr.empty()) return {};
+  if (bgr.type() != CV_8UC3) {
+    throw std::invalid_argument("CenterNetDetector: expected an 8-bit BGR image");
+  }
+  cv::resize(bgr, impl_->resized, cv::Size(kCenterNetInput, kCenterNetInput), 0, 0,
+             cv::INTER_LINEAR);
+  const int dims[4] = {1, kCenterNetInput, kCenterNetInput, 3};
+  impl_->blob.create(4, dims, CV_32F);
+  float* out = impl_->blob.ptr<float>();
+  for (int y = 0; y < kCenterNetInput; ++y) {
+    const uchar* row = impl_->resized.ptr<uchar>(y);
+    for (int x = 0; x < kCenterNetInput; ++x, out += 3) {
+      out[0] = row[3 * x + 2];  // RGB
+      out[1] = row[3 * x + 1];
+      out[2] = row[3 * x + 0];
+    }
+  }
+  impl_->net.setInput(impl_->blob);
+  std::vector<cv::Mat> outs;
+  impl_->net.forward(outs, std::vector<std::string>{"tower_0/keypoints", "tower_0/wh"});
+  return nmsPerClass(decode(outs[0], outs[1], bgr.size(), config_.score_threshold,
+                            config_.class_ids),
+                     config_.nms_iou_threshold, config_.max_detections);
+}
+
+// ------------------------------------------------------------------------------------------
 // HogPeopleDetector
 // ------------------------------------------------------------------------------------------
 
@@ -264,13 +376,14 @@ std::unique_ptr<Detector> makeDetector(const DetectorConfig& config, std::string
   set_error("");
   try {
     if (config.type == "hog") return std::make_unique<HogPeopleDetector>(config.hog);
+    if (config.type == "centernet") return std::make_unique<CenterNetDetector>(config.centernet);
     if (config.type != "nanodet") {
-      set_error("unknown detector type '" + config.type + "' (valid: nanodet, hog)");
+      set_error("unknown detector type '" + config.type + "' (valid: nanodet, centernet, hog)");
       return nullptr;
     }
     return std::make_unique<DnnDetector>(config.dnn);
   } catch (const std::exception& e) {
-    if (config.type == "nanodet" && config.allow_hog_fallback) {
+    if (config.type != "hog" && config.allow_hog_fallback) {
       set_error(std::string(e.what()) + "; falling back to the HOG people detector");
       try {
         return std::make_unique<HogPeopleDetector>(config.hog);

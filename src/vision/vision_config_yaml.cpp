@@ -124,8 +124,9 @@ int classFromNode(const YAML::Node& n, const std::string& key) {
 
 void parseDetector(Section s, DetectorConfig& d) {
   s.get("type", d.type);
-  if (d.type != "nanodet" && d.type != "hog") {
-    throw std::invalid_argument(s.key("type") + ": must be nanodet or hog, got '" + d.type + "'");
+  if (d.type != "nanodet" && d.type != "centernet" && d.type != "hog") {
+    throw std::invalid_argument(s.key("type") + ": must be nanodet, centernet or hog, got '" +
+                                d.type + "'");
   }
   s.get("model_path", d.dnn.model_path);
   s.integer("input_size_px", d.dnn.input_size_px, 32);
@@ -141,8 +142,15 @@ void parseDetector(Section s, DetectorConfig& d) {
       if (c < 0 || c >= 80) throw std::invalid_argument(s.key("classes") + ": id out of range");
       d.dnn.class_ids.push_back(c);
     }
+    d.centernet.class_ids = d.dnn.class_ids;
   }
   s.get("allow_hog_fallback", d.allow_hog_fallback);
+  Section cn = s.child("centernet");
+  cn.get("model_path", d.centernet.model_path);
+  cn.number("score_threshold", d.centernet.score_threshold, kUnit, "in [0, 1]");
+  cn.number("nms_iou_threshold", d.centernet.nms_iou_threshold, kUnit, "in [0, 1]");
+  cn.integer("max_detections", d.centernet.max_detections, 0);
+  cn.finish();
   Section hog = s.child("hog");
   hog.number("upscale", d.hog.upscale, [](double v) { return v >= 1 && v <= 4; }, "in [1, 4]");
   hog.get("hit_threshold", d.hog.hit_threshold);

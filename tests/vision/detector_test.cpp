@@ -1,5 +1,6 @@
 // DnnDetector on real photos and video, box decoding (synthetic and against the reference
 // conversion), NMS, the factory and its HOG fallback.
+#include <cstdio>
 #include <filesystem>
 #include <memory>
 
@@ -232,6 +233,75 @@ TEST(HogTest, FindsAPedestrianInVtest) {
   const auto dets = hog.detect(frame);
   EXPECT_GE(dets.size(), 1u);
   for (const Detection& d : dets) EXPECT_EQ(d.class_id, 0);
+}
+
+}  // namespace
+}  // namespace cinepilot::vision
+
+namespace cinepilot::vision {
+namespace {
+
+std::string centernetPath() { return test::sourceDir() + "/models/centernet_mbv3_512_coco.onnx"; }
+
+TEST(CenterNetTest, PhotosAndVtestLikeNanodet) {
+  ASSERT_TRUE(std::filesystem::exists(centernetPath()))
+      << "missing " << centernetPath() << ": run `bash tools/models/fetch_models.sh`";
+  CenterNetDetectorConfig c;
+  c.model_path = centernetPath();
+  c.class_ids.clear();
+  CenterNetDetector det(c);
+  EXPECT_EQ(det.name(), "centernet");
+  const cv::Mat person = cv::imread(test::darknetImage("person.jpg"));
+  const cv::Mat dog = cv::imread(test::darknetImage("dog.jpg"));
+  const cv::Mat kite = cv::imread(test::darknetImage("kite.jpg"));
+  ASSERT_FALSE(person.empty() || dog.empty() || kite.empty());
+  const auto p = det.detect(person);
+  EXPECT_GE(countClass(p, 0), 1);
+  // (Unlike NanoDet it does not report person.jpg's horse at this threshold.)
+  std::string classes;
+  for (const Detection& d : p) classes += cocoClassName(d.class_id) + " ";
+  std::printf("[ centernet ] person.jpg: %s\n", classes.c_str());
+  EXPECT_GE(countClass(det.detect(dog), 1), 1) << "bicycle";
+  cv::VideoCapture cap(test::vtestPath());
+  ASSERT_TRUE(cap.isOpened());
+  cap.set(cv::CAP_PROP_POS_FRAMES, 100);
+  cv::Mat frame;
+  ASSERT_TRUE(cap.read(frame));
+  const int kite_people = countClass(det.detect(kite), 0);
+  const int vtest_people = countClass(det.detect(frame), 0);
+  std::printf("[ centernet ] people: kite.jpg %d, vtest frame 100 %d\n", kite_people, vtest_people);
+  EXPECT_GE(kite_people, 3);
+  EXPECT_GE(vtest_people, 3);
+  EXPECT_TRUE(det.detect(cv::Mat()).empty());
+}
+
+TEST(CenterNetTest, DecodeTakesThreeByThreePeaksOnly) {
+  const int g = 128;
+  const int hdims[4] = {1, g, g, 80}, bdims[4] = {1, g, g, 4};
+  cv::Mat heat(4, hdims, CV_32F, cv::Scalar(0)), ltrb(4, bdims, CV_32F, cv::Scalar(0));
+  auto h = [&](int y, int x, int c) -> float& { return heat.ptr<float>()[(y * g + x) * 80 + c]; };
+  auto b = [&](int y, int x, int k) -> float& { return ltrb.ptr<float>()[(y * g + x) * 4 + k]; };
+  h(10, 20, 0) = 0.9f;  // peak
+  h(10, 21, 0) = 0.8f;  // neighbour: suppressed
+  h(50, 50, 2) = 0.5f;  // a car
+  for (int k = 0; k < 4; ++k) b(50, 50, k) = 4;
+  const float d[4] = {8, 16, 24, 32};
+  for (int k = 0; k < 4; ++k) b(10, 20, k) = d[k];
+  const auto dets = CenterNetDetector::decode(heat, ltrb, cv::Size(1024, 512), 0.3, {});
+  ASSERT_EQ(dets.size(), 2u);
+  const Detection& p = dets[0].class_id == 0 ? dets[0] : dets[1];
+  EXPECT_NEAR(p.box_px.x, (80 - 8) * 2.0, 1e-9);
+  EXPECT_NEAR(p.box_px.y, 40 - 16, 1e-9);
+  EXPECT_NEAR(p.box_px.width, (8 + 24) * 2.0, 1e-9);
+  EXPECT_NEAR(p.box_px.height, 16 + 32, 1e-9);
+  EXPECT_TRUE(CenterNetDetector::decode(heat, ltrb, cv::Size(1024, 512), 0.95, {}).empty());
+  EXPECT_EQ(CenterNetDetector::decode(heat, ltrb, cv::Size(1024, 512), 0.3, {0}).size(), 1u);
+  DetectorConfig dc;
+  dc.type = "centernet";
+  dc.centernet.model_path = "/nonexistent.onnx";
+  std::string err;
+  EXPECT_EQ(makeDetector(dc, &err), nullptr);
+  EXPECT_NE(err.find("fetch_models.sh"), std::string::npos);
 }
 
 }  // namespace

@@ -73,6 +73,40 @@ class DnnDetector : public Detector {
   std::unique_ptr<Impl> impl_;
 };
 
+/// Settings of the MobileNetV3-CenterNet detector (the alternative; NanoDet is faster).
+struct CenterNetDetectorConfig {
+  /// ONNX file written by `bash tools/models/fetch_models.sh`.
+  std::string model_path = "models/centernet_mbv3_512_coco.onnx";
+  double score_threshold = 0.3;       ///< [0, 1] heat-map peak score
+  double nms_iou_threshold = 0.5;     ///< [0, 1] per-class NMS after the 3x3 peak test
+  int max_detections = 100;
+  std::vector<int> class_ids = defaultActorClasses();  ///< empty keeps all 80
+};
+
+/// MobileNetV3 + CenterNet (COCO, 512x512) through cv::dnn. Input: RGB stretched to 512x512,
+/// float 0-255, NHWC. Outputs (graph cut before its TopK): a stride-4 sigmoid heat-map
+/// [1, 128, 128, 80] and per-cell distances (left, top, right, bottom) in input pixels
+/// [1, 128, 128, 4]. Decoding: cells that are the maximum of their 3x3 neighbourhood for a
+/// class and reach the score threshold give a box around the cell centre, then per-class NMS.
+class CenterNetDetector : public Detector {
+ public:
+  /// @throws std::runtime_error when the model is missing (with the fetch command) or bad.
+  explicit CenterNetDetector(const CenterNetDetectorConfig& config = {});
+  ~CenterNetDetector() override;
+  std::vector<Detection> detect(const cv::Mat& bgr) override;
+  std::string name() const override { return "centernet"; }
+
+  /// Decodes the two outputs (heat-map, box distances) for an image of `image_size`.
+  static std::vector<Detection> decode(const cv::Mat& heatmap, const cv::Mat& ltrb,
+                                       cv::Size image_size, double score_threshold,
+                                       const std::vector<int>& class_ids);
+
+ private:
+  struct Impl;
+  CenterNetDetectorConfig config_;
+  std::unique_ptr<Impl> impl_;
+};
+
 /// OpenCV's HOG people detector (Dalal-Triggs default SVM). Finds upright people of at least
 /// 64x128 px (the image is upscaled by `upscale` first to find smaller ones). Class is always
 /// person; the score is the SVM margin squashed to (0, 1) with a logistic.
@@ -97,10 +131,11 @@ class HogPeopleDetector : public Detector {
 
 /// Which detector `makeDetector` builds.
 struct DetectorConfig {
-  std::string type = "nanodet";     ///< "nanodet" or "hog"
+  std::string type = "nanodet";     ///< "nanodet", "centernet" or "hog"
   DnnDetectorConfig dnn;
+  CenterNetDetectorConfig centernet;
   HogDetectorConfig hog;
-  /// When the DNN model cannot be loaded: true -> build the HOG detector (and report why in
+  /// When the DNN model (nanodet or centernet) cannot be loaded: true -> build the HOG detector (and report why in
   /// `*error`), false -> return null.
   bool allow_hog_fallback = false;
 };
