@@ -78,10 +78,12 @@ int main(int argc, char** argv) {
   std::string video = "/usr/share/doc/opencv-doc/examples/data/vtest.avi";
   std::string model = "models/nanodet_m416_coco.onnx";
   std::string heading_model = "tools/heading/heading_cnn.onnx";
+  std::string centernet_model = "models/centernet_mbv3_512_coco.onnx";
   int frames = 100;
   app.add_option("--video", video, "video for detection/tracking");
   app.add_option("--model", model, "NanoDet ONNX");
   app.add_option("--heading-model", heading_model, "heading CNN ONNX (skipped if missing)");
+  app.add_option("--centernet-model", centernet_model, "CenterNet ONNX (skipped if missing)");
   app.add_option("--frames", frames, "frames per stage")->check(CLI::PositiveNumber);
   CLI11_PARSE(app, argc, argv);
 
@@ -120,6 +122,19 @@ int main(int argc, char** argv) {
   json vt;
   vt["frame_size"] = {clip[0].cols, clip[0].rows};
   vt["detection"] = summary(detection);
+  // The alternative detector on the first 30 frames, if fetched.
+  if (std::filesystem::exists(centernet_model)) {
+    cv_::CenterNetDetectorConfig cc;
+    cc.model_path = centernet_model;
+    cv_::CenterNetDetector cn(cc);
+    Samples cs;
+    cn.detect(clip[0]);
+    for (size_t i = 0; i < std::min<size_t>(30, clip.size()); ++i) {
+      cs.time([&] { return cn.detect(clip[i]); });
+    }
+    vt["detection_centernet"] = summary(cs);
+    std::cerr << "[vision_bench] centernet\n";
+  }
 
   // Tracking: start on every person of the first frame taller than 50 px, track all frames.
   auto bench_tracker = [&](cv_::TrackerConfig c, const char* name) {
