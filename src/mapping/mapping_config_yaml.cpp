@@ -67,7 +67,7 @@ MappingConfig mappingConfigFromYaml(const YAML::Node& node) {
   if (!node.IsDefined() || node.IsNull()) return c;
   try {
     checkKeys(node, "mapping.",
-              {"grid", "l_free", "l_occ", "free_threshold", "occupied_threshold", "truncation_m",
+              {"grid", "l_free", "l_occ", "free_threshold", "occupied_threshold", "hit_priority_in_scan", "truncation_m",
                "lidar_mount"});
     if (const YAML::Node g = node["grid"]) {
       checkKeys(g, "mapping.grid.", {"origin", "resolution", "size"});
@@ -91,6 +91,13 @@ MappingConfig mappingConfigFromYaml(const YAML::Node& node) {
     byte("l_occ", &c.occupancy.l_occ);
     byte("free_threshold", &c.occupancy.free_threshold);
     byte("occupied_threshold", &c.occupancy.occupied_threshold);
+    if (const YAML::Node h = node["hit_priority_in_scan"]) {
+      try {
+        c.occupancy.hit_priority_in_scan = h.as<bool>();
+      } catch (const YAML::Exception&) {
+        fail("mapping.hit_priority_in_scan", "must be true or false");
+      }
+    }
     if (node["truncation_m"]) {
       c.truncation_m = readDouble(node["truncation_m"], "mapping.truncation_m");
     }

@@ -249,9 +249,12 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
   const std::uint32_t* zo = z_off_.data();
   const std::uint8_t free_threshold = config_.free_threshold;
   const std::uint8_t l_free = config_.l_free;
+  const std::uint8_t* const protect = protected_;
   for (int s = 0; s < n_steps; ++s) {
     const std::uint8_t v = values_[index];
-    if (v <= free_threshold) {
+    if (protect != nullptr && protect[index] != 0) {
+      // A hit of this scan lies in this voxel: the hit takes precedence (hit_priority_in_scan).
+    } else if (v <= free_threshold) {
       // Free stays free under a free update (the common case): nothing to report.
       values_[index] = v > l_free ? std::uint8_t(v - l_free) : std::uint8_t(0);
     } else {
@@ -287,11 +290,30 @@ void OccupancyGrid::integrateScan(const LidarScan& scan, const Eigen::Isometry3d
   }
   const Eigen::Vector3d sensor = T_W_L.translation();
   const Eigen::Matrix3d R = T_W_L.linear();
+  const auto isHit = [&](std::size_t n) { return n < scan.is_hit.size() ? scan.is_hit[n] != 0 : true; };
+  if (config_.hit_priority_in_scan) {
+    if (scan_hit_mark_.size() != values_.size()) scan_hit_mark_.assign(values_.size(), 0);
+    for (std::size_t n = 0; n < scan.points_L.size(); ++n) {
+      if (!isHit(n)) continue;
+      const Eigen::Vector3d p_W = R * scan.points_L[n].cast<double>() + sensor;
+      if (!p_W.allFinite()) continue;
+      if (const auto v = spec_.voxelAt(p_W)) {
+        const std::size_t idx = storageIndex(*v);
+        if (!scan_hit_mark_[idx]) {
+          scan_hit_mark_[idx] = 1;
+          scan_hit_list_.push_back(idx);
+        }
+      }
+    }
+    protected_ = scan_hit_mark_.data();
+  }
   for (std::size_t n = 0; n < scan.points_L.size(); ++n) {
     const Eigen::Vector3d p_W = R * scan.points_L[n].cast<double>() + sensor;
-    const bool hit = n < scan.is_hit.size() ? scan.is_hit[n] != 0 : true;
-    integrateRay(sensor, p_W, hit, changes);
+    integrateRay(sensor, p_W, isHit(n), changes);
   }
+  protected_ = nullptr;
+  for (const std::size_t idx : scan_hit_list_) scan_hit_mark_[idx] = 0;
+  scan_hit_list_.clear();
 }
 
 }  // namespace cinepilot::mapping

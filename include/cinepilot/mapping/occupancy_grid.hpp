@@ -144,6 +144,14 @@ class OccupancyGrid {
     std::uint8_t occupied_threshold = 147;
     /// Initial value of every voxel (Unknown with the default thresholds).
     std::uint8_t initial_value = 127;
+    /// In `integrateScan`, a voxel that holds the endpoint of a hit of the same scan is not
+    /// lowered by that scan's other rays (hits take precedence over free space within a scan,
+    /// as in OctoMap's insertPointCloud). Without it, a thin obstacle that fills a small part of
+    /// its voxel (a 0.2 m trunk in a 1 m voxel) is erased by the rays that graze the voxel
+    /// beside it: measured in the forest scenarios, where the map then read 2 m of clearance
+    /// 0.35 m from a trunk. Moved obstacles are still cleared by later scans that do not hit
+    /// them. `integrateRay` alone is always the plain Algorithm 1.
+    bool hit_priority_in_scan = true;
 
     /// Empty when usable, else a message naming the bad field: l_free > 0, l_occ > 0,
     /// free_threshold < initial_value < occupied_threshold.
@@ -168,7 +176,9 @@ class OccupancyGrid {
 
   /// Registers a scan (`p_W = T_W_L * p_L`, the sensor at `T_W_L.translation()`) and
   /// integrates every ray. Points whose `is_hit` entry is missing (shorter vector) count as
-  /// hits. A non-finite pose skips the whole scan (all rays counted as non-finite).
+  /// hits. A non-finite pose skips the whole scan (all rays counted as non-finite). With
+  /// `Config::hit_priority_in_scan` (default), this scan's hit voxels are not lowered by its
+  /// own rays; otherwise the result equals calling `integrateRay` per ray.
   void integrateScan(const LidarScan& scan, const Eigen::Isometry3d& T_W_L,
                      VoxelChanges& changes);
 
@@ -254,6 +264,11 @@ class OccupancyGrid {
   GridSpec spec_;
   Config config_;
   std::vector<std::uint8_t> values_;
+  // Hit priority within a scan: marks (by storage index) of the current scan's hit voxels,
+  // non-null only inside integrateScan; the list clears the marks afterwards.
+  std::vector<std::uint8_t> scan_hit_mark_;
+  std::vector<std::size_t> scan_hit_list_;
+  const std::uint8_t* protected_ = nullptr;
   std::vector<std::uint32_t> x_off_, y_off_, z_off_;  ///< brick layout tables
 };
 
