@@ -28,6 +28,8 @@ double obstaclePointCost(double d, double eps, double* derivative) {
 ObstacleCost::ObstacleCost(const ObstacleCostConfig& config) : config_(config) {
   if (!(config.epsilon_m > 0) || !std::isfinite(config.epsilon_m))
     throw std::invalid_argument("ObstacleCost: epsilon_m must be > 0");
+  if (!(config.inflation_m >= 0) || !std::isfinite(config.inflation_m))
+    throw std::invalid_argument("ObstacleCost: inflation_m must be >= 0");
   if (config.samples_per_segment < 1)
     throw std::invalid_argument("ObstacleCost: samples_per_segment must be >= 1");
   if (!(config.dt_s > 0) || !std::isfinite(config.dt_s))
@@ -59,9 +61,8 @@ double ObstacleCost::evaluate(const Eigen::MatrixX3d& Q, const Eigen::Vector3d& 
     for (int j = 1; j <= s; ++j) {
       const Eigen::Index k = i * s + j - 1;
       double dc = 0;
-      const double d = dist_(k);
-      dmin = std::min(dmin, d);
-      value += obstaclePointCost(d, config_.epsilon_m, &dc);
+      dmin = std::min(dmin, dist_(k));
+      value += obstaclePointCost(dist_(k) - config_.inflation_m, config_.epsilon_m, &dc);
       if (gradient != nullptr && dc != 0) {
         const double w = static_cast<double>(j) / s;
         const Eigen::RowVector3d g = (weight * dc) * grad_d_.row(k);
@@ -88,6 +89,10 @@ bool ObstacleCost::pathCertifiedClear(const Eigen::MatrixX3d& Q, const Eigen::Ve
     }
   }
   map.distances(points_, &dist_, nullptr);
+  // Certification is against the map's zero level, not the inflated one: the inflation
+  // shapes the cost, and the flight controller's safety margin guards the setpoints. (Certifying
+  // the inflated level deadlocks at take-off, when the known free space around the drone is a
+  // LiDAR wedge only a few metres thick.)
   for (Eigen::Index k = 0; k < points_.rows(); ++k) {
     if (!(dist_(k) > 0)) return false;
     if (k > 0 && !(dist_(k - 1) + dist_(k) > (points_.row(k) - points_.row(k - 1)).norm()))

@@ -59,6 +59,10 @@ PlannerConfig plannerConfigFromYaml(const std::string& yaml_text, const PlannerC
        [&](const YAML::Node& v, const std::string& k) {
          config.epsilon_obstacle_m = as<double>(v, k);
        }},
+      {"obstacle_inflation_m",
+       [&](const YAML::Node& v, const std::string& k) {
+         config.obstacle_inflation_m = as<double>(v, k);
+       }},
       {"epsilon_occlusion_m",
        [&](const YAML::Node& v, const std::string& k) {
          config.epsilon_occlusion_m = as<double>(v, k);

@@ -18,7 +18,7 @@ PlanningProblem::PlanningProblem(const PlannerConfig& config)
     : config_(checked(config)),
       smoothness_(config.n, config.dt, config.alpha),
       obstacle_(ObstacleCostConfig{config.epsilon_obstacle_m, config.obstacle_samples_per_segment,
-                                   config.dt}),
+                                   config.dt, config.obstacle_inflation_m}),
       occlusion_(OcclusionCostConfig{config.epsilon_occlusion_m, config.occlusion_samples,
                                      config.actor_clearance_m, config.dt}) {}
 

@@ -79,6 +79,9 @@ std::optional<std::string> PlannerConfig::validate() const {
     return "PlannerConfig.lambda_obstacle must be finite and >= 0, got " + num(lambda_obstacle);
   if (!finiteNonNegative(lambda_occlusion))
     return "PlannerConfig.lambda_occlusion must be finite and >= 0, got " + num(lambda_occlusion);
+  if (!(obstacle_inflation_m >= 0) || !std::isfinite(obstacle_inflation_m))
+    return "PlannerConfig.obstacle_inflation_m must be finite and >= 0, got " +
+           num(obstacle_inflation_m);
   if (!finitePositive(epsilon_obstacle_m))
     return "PlannerConfig.epsilon_obstacle_m must be finite and > 0, got " +
            num(epsilon_obstacle_m);
@@ -116,6 +119,7 @@ std::string PlannerConfig::toString() const {
   os << "n=" << n << " dt=" << dt << " alpha=[" << alpha[0] << "," << alpha[1] << ","
      << alpha[2] << "] lambda_shot=" << lambda_shot << " lambda_obstacle=" << lambda_obstacle
      << " lambda_occlusion=" << lambda_occlusion << " epsilon_obstacle_m=" << epsilon_obstacle_m
+     << " obstacle_inflation_m=" << obstacle_inflation_m
      << " epsilon_occlusion_m=" << epsilon_occlusion_m
      << " obstacle_samples_per_segment=" << obstacle_samples_per_segment
      << " occlusion_samples=" << occlusion_samples << " actor_clearance_m=" << actor_clearance_m

@@ -36,6 +36,10 @@ struct ObstacleCostConfig {
   double epsilon_m = 2.0;       ///< [m] distance below which the cost starts, > 0
   int samples_per_segment = 2;  ///< samples per segment, >= 1 (1 = waypoints only)
   double dt_s = 0.1;            ///< [s] weight per unit of trajectory time, > 0
+  /// [m] subtracted from every map distance before the cost: the clearance the plan tries to
+  /// keep beyond the map's zero level (drone radius plus the map's discretisation error;
+  /// 0 = DESIGN.md's cost exactly). `pathCertifiedClear` still certifies the zero level. >= 0.
+  double inflation_m = 0.0;
 };
 
 class ObstacleCost {

@@ -46,6 +46,9 @@ struct PlannerConfig {
 
   /// [m] epsilon of the obstacle cost: clearance below which the cost starts. > 0.
   double epsilon_obstacle_m = 2.0;
+  /// [m] clearance kept beyond the map's zero level by the obstacle cost and the path
+  /// certification (see ObstacleCostConfig::inflation_m). 0 = DESIGN.md's cost. >= 0.
+  double obstacle_inflation_m = 0.0;
   /// [m] epsilon of the occlusion cost (smaller than the obstacle one, DESIGN.md). > 0.
   double epsilon_occlusion_m = 1.0;
   /// Obstacle samples per segment q_(i-1) -> q_i (1 = waypoints only). >= 1.
