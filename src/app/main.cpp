@@ -77,8 +77,8 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, onStopSignal);
 
   try {
-    const runtime::AppConfig config =
-        config_path.empty() ? runtime::AppConfig{} : runtime::loadAppConfig(config_path);
+    runtime::AppConfig config;
+    if (!config_path.empty()) config = runtime::loadAppConfig(config_path);
     const sim::Scenario scenario =
         opt.scenario_path.empty() ? sim::defaultScenario() : sim::loadScenario(opt.scenario_path);
     if (opt.shot_type) ShotSpec::preset(*opt.shot_type);  // fail before any work

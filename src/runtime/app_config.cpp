@@ -61,6 +61,18 @@ void parseControl(const YAML::Node& node, control::TrajectoryFollower::Config* c
 
 }  // namespace
 
+planning::PlannerConfig flightPlannerDefaults() {
+  planning::PlannerConfig c;
+  c.obstacle_inflation_m = 1.2;
+  return c;
+}
+
+control::TrajectoryFollower::Config flightControlDefaults() {
+  control::TrajectoryFollower::Config c;
+  c.safety_margin_m = 1.0;
+  return c;
+}
+
 std::optional<std::string> RuntimeConfig::validate() const {
   auto bad = [](const char* k, double v, const char* rule) {
     return std::optional<std::string>(std::string("runtime.") + k + " = " + std::to_string(v) +
@@ -92,7 +104,7 @@ AppConfig parseAppConfig(const std::string& yaml_text) {
       fail(k, "unknown section (valid: mapping, planner, vision, control, runtime)");
   }
   if (doc["mapping"]) cfg.mapping = mapping::mappingConfigFromYaml(doc["mapping"]);
-  if (doc["planner"]) cfg.planner = planning::plannerConfigFromYaml(yaml_text);
+  if (doc["planner"]) cfg.planner = planning::plannerConfigFromYaml(yaml_text, cfg.planner);
   if (doc["vision"]) cfg.vision = vision::parseVisionConfig(yaml_text);
   if (doc["control"]) parseControl(doc["control"], &cfg.control);
   if (doc["runtime"]) parseRuntime(doc["runtime"], &cfg.runtime);

@@ -571,6 +571,14 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
       previous = r.trajectory;
       last_cost.store(r.cost.total);
       plan_count.fetch_add(1);
+      if (!r.path_certified_clear) {
+        // Never fly a plan that crosses a known obstacle or unknown space: the follower keeps
+        // the previous plan (or holds once it is stale).
+        ++result.uncertified_plans;
+        log::debug("planner: plan at t = {:.2f} s not certified clear (min clearance {:.2f} m)",
+                   tick.t_s, r.min_clearance_m);
+        return;
+      }
       if (kept++ % 25 == 0) result.trajectories.push_back(r.trajectory);
       trajectory_snapshot.publish(PlannedTrajectory{r.trajectory, state.position_W});
     });
@@ -681,7 +689,14 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
         const double clearance = world.clearance(vs.position_W);
         result.min_clearance_m = std::min(result.min_clearance_m, clearance);
         const bool now_inside = clearance < rt.drone_radius_m;
-        if (now_inside && !inside) ++result.collisions;
+        if (now_inside && !inside) {
+          ++result.collisions;
+          log::warn("collision at t = {:.2f} s: drone at ({:.2f}, {:.2f}, {:.2f}), true clearance "
+                    "{:.2f} m; the planner's map reads {:.2f} m there",
+                    t, vs.position_W.x(), vs.position_W.y(), vs.position_W.z(), clearance,
+                    options.ground_truth_map ? gt_field.distance(vs.position_W)
+                    : (map_snapshot.load() ? map_snapshot.load()->distance(vs.position_W) : -1.0));
+        }
         inside = now_inside;
         if (t + 1e-9 >= next_truth) {
           next_truth += 0.1;

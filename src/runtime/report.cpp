@@ -52,8 +52,17 @@ void drawTopDown(const RunResult& r, const sim::World& world, const std::string&
   cv::Mat img(H + 60, W, CV_8UC3, cv::Scalar(245, 245, 240));
   cv::Mat canvas = img(cv::Rect(0, 0, W, H));
 
-  // Obstacles (truth), tallest last.
-  for (const auto& obj : world.objects()) {
+  // Obstacles (truth): canopies and boxes first, then trunks, poles and wires on top (a
+  // canopy hides its trunk from above, but the trunk is what the drone can hit below it).
+  std::vector<const sim::WorldObject*> order;
+  for (const auto& obj : world.objects())
+    if (!std::holds_alternative<Cylinder>(obj.shape) && !std::holds_alternative<Capsule>(obj.shape))
+      order.push_back(&obj);
+  for (const auto& obj : world.objects())
+    if (std::holds_alternative<Cylinder>(obj.shape) || std::holds_alternative<Capsule>(obj.shape))
+      order.push_back(&obj);
+  for (const sim::WorldObject* objp : order) {
+    const sim::WorldObject& obj = *objp;
     std::visit(
         [&](const auto& s) {
           using S = std::decay_t<decltype(s)>;
@@ -265,6 +274,7 @@ std::string writeReport(const RunResult& r, const sim::Scenario& scenario, const
                {"detector", r.detector_name},
                {"actor_noise_m", options.actor_noise_m}};
   j["plans"] = r.plans.size();
+  j["plans_not_certified_clear"] = r.uncertified_plans;
   j["plan_time_ms"] = stats(plan_ms);
   j["modules"] = {{"detection", stats(det)}, {"tracking", stats(trk)}, {"heading", stats(head)},
                   {"kf", stats(kf)},         {"grid", stats(grid)},    {"distance_map", stats(dist)},

@@ -28,11 +28,18 @@ struct RuntimeConfig {
   std::optional<std::string> validate() const;
 };
 
+/// The planner as the flight program runs it: the library defaults plus an obstacle inflation
+/// of 1.2 m (drone radius 0.35 m + half the diagonal of a 1 m voxel, the online map's
+/// discretisation error; docs/design-notes.md).
+planning::PlannerConfig flightPlannerDefaults();
+/// The follower as the flight program runs it: a 1.0 m safety margin (see above).
+control::TrajectoryFollower::Config flightControlDefaults();
+
 struct AppConfig {
   mapping::MappingConfig mapping;
-  planning::PlannerConfig planner;
+  planning::PlannerConfig planner = flightPlannerDefaults();
   vision::VisionConfig vision;
-  control::TrajectoryFollower::Config control;
+  control::TrajectoryFollower::Config control = flightControlDefaults();
   RuntimeConfig runtime;
   std::string source = "<defaults>";  ///< file it came from
 };

@@ -87,6 +87,7 @@ struct RunResult {
   ActorForecast last_forecast;
   std::vector<Eigen::Vector3d> border_cells_W;  ///< final map's border cells (subsampled)
   int collisions = 0;
+  std::size_t uncertified_plans = 0;  ///< plans not published: their path was not certified clear
   double min_clearance_m = 0;
   std::uint64_t follower_updates = 0, follower_holds = 0;
   std::vector<std::pair<std::string, std::uint64_t>> follower_status_counts;
