@@ -1,3 +1,4 @@
+#include <algorithm>
 #include "cinepilot/vision/actor_localizer.hpp"
 
 #include <chrono>
@@ -46,7 +47,17 @@ FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
   r.stamp_s = stamp_s;
 
   if (!bgr.empty() || config_.tracker.backend == "none") {
-    r.track = tracker_.update(bgr, stamp_s);
+    // Where the filter expects the actor in this frame: the re-acquisition anchor once the
+    // visual tracker has lost it (the gimbal may have turned since the last good box).
+    std::optional<cv::Point2d> predicted;
+    if (filter_.initialised()) {
+      const ActorState s = filter_.state();
+      const double dt = std::clamp(stamp_s - s.stamp_s, 0.0, 2.0);
+      const Eigen::Vector2d p = s.position_W + dt * s.velocity_W;
+      const Eigen::Vector3d p_W(p.x(), p.y(), s.ground_z_m + filter_.config().actor_centre_height_m);
+      if (const auto px = camera_.project(T_W_C.inverse() * p_W)) predicted = cv::Point2d(px->x(), px->y());
+    }
+    r.track = tracker_.update(bgr, stamp_s, predicted);
     r.times_ms.detection = r.track.detection_ms;
     r.times_ms.tracking = r.track.tracking_ms;
   }

@@ -192,7 +192,8 @@ bool ActorTracker::acquire(const cv::Mat& bgr, const std::vector<Detection>& det
   return has_target_;
 }
 
-TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s) {
+TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
+                                 const std::optional<cv::Point2d>& predicted_centre_px) {
   TrackOutput out;
   if ((bgr.empty() && config_.backend != "none") || !std::isfinite(stamp_s)) {
     out.state = has_target_ ? TrackState::kCoasting : TrackState::kSearching;
@@ -251,7 +252,10 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s) {
           best = &d;
         }
         const cv::Point2d c(d.box_px.x + 0.5 * d.box_px.width, d.box_px.y + 0.5 * d.box_px.height);
-        const double dist = std::hypot(c.x - c_last.x, c.y - c_last.y);
+        double dist = std::hypot(c.x - c_last.x, c.y - c_last.y);
+        if (predicted_centre_px) {
+          dist = std::min(dist, std::hypot(c.x - predicted_centre_px->x, c.y - predicted_centre_px->y));
+        }
         if (dist < best_dist) {
           best_dist = dist;
           nearest = &d;

@@ -87,7 +87,13 @@ class ActorTracker {
   ~ActorTracker();
 
   /// Processes one frame. Time stamps must not decrease (a decrease resets the track).
-  TrackOutput update(const cv::Mat& bgr, double stamp_s);
+  /// @param predicted_centre_px where the world filter expects the target's box centre in this
+  ///   frame (empty when unknown). While the visual tracker has failed or is unconfirmed, a
+  ///   detection of the target's class near it (within `reacquire_distance_diagonals` box
+  ///   diagonals) re-acquires the target, even when the camera has turned so far that the
+  ///   detection is no longer near the last box.
+  TrackOutput update(const cv::Mat& bgr, double stamp_s,
+                     const std::optional<cv::Point2d>& predicted_centre_px = std::nullopt);
   /// Forces the target (e.g. chosen by an operator) in the frame last passed to update / the
   /// given frame.
   void setTarget(const cv::Mat& bgr, const Detection& target, double stamp_s);
