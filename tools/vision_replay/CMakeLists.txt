@@ -5,7 +5,3 @@ add_executable(vision_replay vision_replay.cpp)
 target_link_libraries(vision_replay PRIVATE cinepilot::vision CLI11::CLI11 nlohmann_json::nlohmann_json
   opencv_videoio opencv_imgproc)
 cinepilot_target_defaults(vision_replay)
-
-# tools/heading (the heading-network dataset renderer) has no hook in tools/CMakeLists.txt;
-# it is added from here (both are vision developer tools built with CINEPILOT_BUILD_APP).
-add_subdirectory(${PROJECT_SOURCE_DIR}/tools/heading ${CMAKE_BINARY_DIR}/tools/heading)
