@@ -434,10 +434,17 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
       grid.integrateScan(m.scan, m.T_W_L, changes);
       rec.grid_ms = msSince(t0);
       t0 = std::chrono::steady_clock::now();
-      distance_map.update(grid, changes);
+      if (options.realtime) {
+        // Real time: the paper's "just in time" update. Everything within 30 m of the vehicle
+        // is exact after every scan; farther changes are drained within an 18 ms budget.
+        distance_map.updateBudgeted(grid, changes, m.T_W_L.translation(), 18.0);
+      } else {
+        // Lock-step: the exact update (a wall-clock budget would make runs non-deterministic).
+        distance_map.update(grid, changes);
+      }
       rec.distance_ms = msSince(t0);
       rec.changed_voxels = changes.became_free.size() + changes.became_border.size() +
-                           changes.stopped_border.size();
+                           changes.stopped_border.size() + changes.left_free.size();
       if (!options.ground_truth_map && m.t_s - last_publish >= rt.map_publish_period_s - 1e-9) {
         t0 = std::chrono::steady_clock::now();
         std::shared_ptr<mapping::DistanceMap> buf;

@@ -123,7 +123,7 @@ void drawTopDown(const RunResult& r, const sim::World& world, const std::string&
   const int bar = static_cast<int>(10 * scale);
   cv::line(img, {20, H + 15}, {20 + bar, H + 15}, cv::Scalar(0, 0, 0), 2);
   cv::putText(img, "10 m", {25 + bar, H + 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
-  int x = 120;
+  int x = 150;
   auto legend = [&](const char* text, const cv::Scalar& c) {
     cv::rectangle(img, {x, H + 8}, {x + 14, H + 22}, c, cv::FILLED);
     cv::putText(img, text, {x + 18, H + 20}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1);
@@ -176,7 +176,7 @@ void drawPanel(cv::Mat& img, const cv::Rect& area, const std::string& title,
   cv::putText(img, buf, {area.x + 4, b}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1);
   std::snprintf(buf, sizeof buf, "t = %.0f s", xmax);
   cv::putText(img, buf, {r - 70, b + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1);
-  int x = l + 150;
+  int x = area.x + 20 + 10 * static_cast<int>(title.size());
   for (std::size_t s = 0; s < series.size(); ++s) {
     cv::line(img, {x, area.y + 12}, {x + 20, area.y + 12}, colours[s % colours.size()], 2);
     cv::putText(img, series[s].first, {x + 24, area.y + 17}, cv::FONT_HERSHEY_SIMPLEX, 0.42,
