@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -60,8 +61,16 @@ TEST(Cli, MissingScenarioFileFails) {
   EXPECT_NE(o.output.find("/nonexistent/scene.yaml"), std::string::npos) << o.output;
 }
 
+// The shipped default scenario with one line added, so only that line is wrong.
+std::string defaultScenarioWith(const std::string& extra_line) {
+  std::ifstream in(std::string(CINEPILOT_SOURCE_DIR) + "/config/scenarios/default.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str() + "\n" + extra_line + "\n";
+}
+
 TEST(Cli, ScenarioUnknownKeyIsNamed) {
-  const std::string path = writeTemp("cp_bad_key.yaml", "duration: 10\nwarp: 9\n");
+  const std::string path = writeTemp("cp_bad_key.yaml", defaultScenarioWith("warp: 9"));
   const Outcome o = run("--scenario " + path);
   EXPECT_NE(o.exit_code, 0);
   EXPECT_NE(o.output.find("warp"), std::string::npos) << o.output;
