@@ -15,7 +15,7 @@ if(_cinepilot_libs)
   install(EXPORT cinepilotTargets NAMESPACE cinepilot:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cinepilot)
 endif()
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/cinepilotConfig.cmake.in
-"@PACKAGE_INIT@\ninclude(CMakeFindDependencyMacro)\nfind_dependency(Eigen3 NO_MODULE)\nfind_dependency(Threads)\nfind_dependency(OpenCV)\ninclude(\"\${CMAKE_CURRENT_LIST_DIR}/cinepilotTargets.cmake\")\n")
+"@PACKAGE_INIT@\ninclude(CMakeFindDependencyMacro)\nfind_dependency(Eigen3 NO_MODULE)\nfind_dependency(Threads)\nfind_dependency(OpenCV)\nfind_dependency(spdlog)\nfind_dependency(yaml-cpp)\ninclude(\"\${CMAKE_CURRENT_LIST_DIR}/cinepilotTargets.cmake\")\n")
 configure_package_config_file(${CMAKE_CURRENT_BINARY_DIR}/cinepilotConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/cinepilotConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/cinepilot)
