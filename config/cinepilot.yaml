@@ -122,6 +122,8 @@ control:
   stale_timeout_s: 1.0          # [s] a trajectory older than this is not flown: hold
   interpolation: cubic          # cubic | linear
   max_feedforward_speed_mps: 15.0
+  braking_decel_mps2: 4.0       # [m/s^2] speed toward a known obstacle is limited so the vehicle
+                                #     can stop this hard before it (0 = off)
 
 runtime:
   planner_rate_hz: 5.0          # [Hz] re-planning rate

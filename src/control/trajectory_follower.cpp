@@ -127,6 +127,10 @@ std::optional<std::string> TrajectoryFollower::Config::validate() const {
   } else if (max_segment_samples < min_segment_samples || max_segment_samples > 10000) {
     msg << "control.max_segment_samples = " << max_segment_samples
         << " must be in [min_segment_samples = " << min_segment_samples << ", 10000]";
+  } else if (!(braking_decel_mps2 >= 0.0 && braking_decel_mps2 <= 50.0)) {
+    msg << "control.braking_decel_mps2 = " << braking_decel_mps2 << ": must be in [0, 50]";
+  } else if (!(braking_step_m > 0.0 && braking_step_m <= 5.0)) {
+    msg << "control.braking_step_m = " << braking_step_m << ": must be in (0, 5]";
   } else if (!(max_feedforward_speed_mps > 0.0 && max_feedforward_speed_mps <= 50.0)) {
     msg << "control.max_feedforward_speed_mps = " << max_feedforward_speed_mps
         << " must be in (0, 50] m/s";
@@ -269,6 +273,7 @@ TrajectoryFollower::Result TrajectoryFollower::update(double now_s, const Vehicl
   if (speed > config_.max_feedforward_speed_mps) {
     r.setpoint.velocity_W *= config_.max_feedforward_speed_mps / speed;
   }
+  if (map != nullptr && config_.braking_decel_mps2 > 0) limitForBraking(state, *map, &r.setpoint);
   r.setpoint.yaw_rad = sample.has_yaw ? sample.yaw_rad : wrapAngle(state.yaw_rad);
   r.setpoint.yaw_rate_radps = sample.has_yaw ? sample.yaw_rate_radps : 0.0;
   ++stats_.updates;
@@ -278,6 +283,36 @@ TrajectoryFollower::Result TrajectoryFollower::update(double now_s, const Vehicl
   }
   last_status_ = r.status;
   return r;
+}
+
+void TrajectoryFollower::limitForBraking(const VehicleState& state, const SignedDistanceField& map,
+                                         Setpoint* sp) {
+  const Eigen::Vector3d v = state.velocity_W;
+  const double speed = v.norm();
+  if (!(speed > 0.5) || !finite(v)) return;
+  const Eigen::Vector3d dir = v / speed;
+  const double a = config_.braking_decel_mps2;
+  // March along the direction of motion as far as the stopping distance of the faster of the
+  // vehicle and the setpoint, and find where the map stops being clear by the margin.
+  const double v_cmd = std::max(speed, sp->velocity_W.dot(dir));
+  const double reach = v_cmd * v_cmd / (2 * a) + config_.braking_step_m;
+  double free_m = reach;
+  for (double s = config_.braking_step_m; s <= reach; s += config_.braking_step_m) {
+    const double d = map.distance(state.position_W + s * dir);
+    if (!std::isfinite(d) || d < config_.safety_margin_m) {
+      free_m = s - config_.braking_step_m;
+      break;
+    }
+  }
+  const double v_allowed = std::sqrt(2 * a * std::max(free_m, 0.0));
+  const double along = sp->velocity_W.dot(dir);
+  if (along <= v_allowed) return;
+  // Cut the velocity and the position lead along `dir` only: turning away stays allowed.
+  sp->velocity_W -= (along - v_allowed) * dir;
+  const double lead = (sp->position_W - state.position_W).dot(dir);
+  const double lead_allowed = std::max(0.0, std::min(lead, v_allowed * 0.25));
+  if (lead > lead_allowed) sp->position_W -= (lead - lead_allowed) * dir;
+  ++stats_.speed_limited;
 }
 
 }  // namespace cinepilot::control

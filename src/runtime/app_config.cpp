@@ -48,6 +48,7 @@ void parseControl(const YAML::Node& node, control::TrajectoryFollower::Config* c
     else if (k == "safety_margin_m") c->safety_margin_m = readDouble(kv.second, key);
     else if (k == "stale_timeout_s") c->stale_timeout_s = readDouble(kv.second, key);
     else if (k == "max_feedforward_speed_mps") c->max_feedforward_speed_mps = readDouble(kv.second, key);
+    else if (k == "braking_decel_mps2") c->braking_decel_mps2 = readDouble(kv.second, key);
     else if (k == "interpolation") {
       const std::string v = kv.second.as<std::string>();
       if (v == "linear") c->interpolation = control::Interpolation::kLinear;
@@ -70,6 +71,7 @@ planning::PlannerConfig flightPlannerDefaults() {
 control::TrajectoryFollower::Config flightControlDefaults() {
   control::TrajectoryFollower::Config c;
   c.safety_margin_m = 1.0;
+  c.braking_decel_mps2 = 4.0;  // two thirds of the simulated vehicle's 6 m/s^2
   return c;
 }
 

@@ -798,6 +798,7 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
   const auto& st = follower.stats();
   result.follower_updates = st.updates;
   result.follower_holds = st.holds();
+  result.follower_speed_limited = st.speed_limited;
   for (std::size_t s = 0; s < control::kFollowStatusCount; ++s) {
     const auto status = static_cast<control::FollowStatus>(s);
     result.follower_status_counts.emplace_back(std::string(control::toString(status)),

@@ -294,6 +294,7 @@ std::string writeReport(const RunResult& r, const sim::Scenario& scenario, const
   json follower;
   for (const auto& [name, count] : r.follower_status_counts) follower[name] = count;
   j["flight_control"] = {{"updates", r.follower_updates}, {"holds", r.follower_holds},
+                         {"speed_limited_by_braking", r.follower_speed_limited},
                          {"by_status", follower}};
   j["dropped"] = {{"frames", r.dropped_frames}, {"scans", r.dropped_scans}, {"ticks", r.skipped_ticks}};
   j["wall_time_s"] = r.wall_s;

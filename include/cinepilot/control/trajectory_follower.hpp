@@ -127,6 +127,13 @@ class TrajectoryFollower {
     /// [m/s] feed-forward velocity is clipped to this norm (a sanity bound, not a limit the
     /// planner should rely on).
     double max_feedforward_speed_mps = 15.0;
+    /// [m/s^2] braking governor: the speed along the vehicle's direction of motion is limited
+    /// to sqrt(2 * braking_decel_mps2 * free), where `free` is how far the map stays at least
+    /// `safety_margin_m` clear along that direction, so the vehicle can always stop before a
+    /// known obstacle (a hold alone cannot undo momentum). 0 = off. >= 0.
+    double braking_decel_mps2 = 0.0;
+    /// [m] step of the governor's march along the direction of motion. > 0.
+    double braking_step_m = 0.25;
 
     /// @return empty if valid, else a message naming the field, its value and the rule.
     std::optional<std::string> validate() const;
@@ -139,6 +146,7 @@ class TrajectoryFollower {
   /// Per-status counters since construction or `resetStats()`.
   struct Stats {
     std::uint64_t updates = 0;
+    std::uint64_t speed_limited = 0;  ///< tracking updates whose speed the braking governor cut
     std::array<std::uint64_t, kFollowStatusCount> by_status{};  ///< indexed by FollowStatus
     /// [m] smallest clearance of a tracked setpoint; +inf if none yet.
     double min_setpoint_clearance_m = 0;
@@ -179,6 +187,7 @@ class TrajectoryFollower {
 
  private:
   Result hold(FollowStatus status, double now_s, const VehicleState& state, double clearance_m);
+  void limitForBraking(const VehicleState& state, const SignedDistanceField& map, Setpoint* sp);
   FollowStatus checkPath(const Eigen::Vector3d& from_W, const Eigen::Vector3d& to_W,
                          const SignedDistanceField& map) const;
 

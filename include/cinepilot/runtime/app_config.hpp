@@ -32,7 +32,8 @@ struct RuntimeConfig {
 /// of 1.2 m (drone radius 0.35 m + half the diagonal of a 1 m voxel, the online map's
 /// discretisation error; docs/design-notes.md).
 planning::PlannerConfig flightPlannerDefaults();
-/// The follower as the flight program runs it: a 1.0 m safety margin (see above).
+/// The follower as the flight program runs it: a 1.0 m safety margin (see above) and the
+/// braking governor at 4 m/s^2.
 control::TrajectoryFollower::Config flightControlDefaults();
 
 struct AppConfig {

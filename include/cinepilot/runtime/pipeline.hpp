@@ -89,7 +89,7 @@ struct RunResult {
   int collisions = 0;
   std::size_t uncertified_plans = 0;  ///< plans not published: their path was not certified clear
   double min_clearance_m = 0;
-  std::uint64_t follower_updates = 0, follower_holds = 0;
+  std::uint64_t follower_updates = 0, follower_holds = 0, follower_speed_limited = 0;
   std::vector<std::pair<std::string, std::uint64_t>> follower_status_counts;
   std::uint64_t dropped_frames = 0, dropped_scans = 0, skipped_ticks = 0;
   double peak_rss_mb = 0;
