@@ -67,7 +67,7 @@ vision:
     max_upscale: 3.0
     search_window_scale: 4.0
     kcf_detect_threshold: 0.2
-    detect_every_n_frames: 5
+    detect_every_n_frames: 2       # detector every 2nd frame (flight default; library default 5)
     min_association_iou: 0.3
     reacquire_distance_diagonals: 1.0
     lost_timeout_s: 2.0

@@ -98,6 +98,13 @@ TEST(AppConfig, ErrorsNameTheKey) {
 TEST(AppConfig, ShippedConfigLoads) {
   const AppConfig c = loadAppConfig(std::string(CINEPILOT_SOURCE_DIR) + "/config/cinepilot.yaml");
   EXPECT_EQ(c.planner.n, 100);
+  EXPECT_EQ(c.vision.localizer.tracker.detect_every_n_frames, 2);
+  EXPECT_DOUBLE_EQ(c.planner.obstacle_inflation_m, 1.2);
+  EXPECT_DOUBLE_EQ(c.control.safety_margin_m, 1.0);
+  // A partial vision section keeps the flight defaults it does not name.
+  EXPECT_EQ(parseAppConfig("vision:\n  gimbal:\n    kp_per_s: 3.0\n")
+                .vision.localizer.tracker.detect_every_n_frames,
+            2);
   EXPECT_FALSE(c.runtime.validate().has_value());
 }
 

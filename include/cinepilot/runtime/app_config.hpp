@@ -36,10 +36,15 @@ planning::PlannerConfig flightPlannerDefaults();
 /// braking governor at 4 m/s^2.
 control::TrajectoryFollower::Config flightControlDefaults();
 
+/// Vision as the flight program runs it: the detector every 2nd frame between KCF updates
+/// (library default 5). Measured on the four scenarios at full length (docs/design-notes.md):
+/// it keeps the actor in three of them where every 5th frame kept it in one.
+vision::VisionConfig flightVisionDefaults();
+
 struct AppConfig {
   mapping::MappingConfig mapping;
   planning::PlannerConfig planner = flightPlannerDefaults();
-  vision::VisionConfig vision;
+  vision::VisionConfig vision = flightVisionDefaults();
   control::TrajectoryFollower::Config control = flightControlDefaults();
   RuntimeConfig runtime;
   std::string source = "<defaults>";  ///< file it came from
