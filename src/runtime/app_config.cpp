@@ -113,15 +113,7 @@ AppConfig parseAppConfig(const std::string& yaml_text) {
   }
   if (doc["mapping"]) cfg.mapping = mapping::mappingConfigFromYaml(doc["mapping"]);
   if (doc["planner"]) cfg.planner = planning::plannerConfigFromYaml(yaml_text, cfg.planner);
-  if (doc["vision"]) {
-    // The vision loader starts from the library defaults; keep the flight default for the
-    // re-detection rate unless the file sets it.
-    const int flight_every_n = cfg.vision.localizer.tracker.detect_every_n_frames;
-    cfg.vision = vision::parseVisionConfig(yaml_text);
-    const YAML::Node tracker = doc["vision"]["tracker"];
-    if (!(tracker && tracker.IsMap() && tracker["detect_every_n_frames"]))
-      cfg.vision.localizer.tracker.detect_every_n_frames = flight_every_n;
-  }
+  if (doc["vision"]) cfg.vision = vision::parseVisionConfig(yaml_text, cfg.vision);
   if (doc["control"]) parseControl(doc["control"], &cfg.control);
   if (doc["runtime"]) parseRuntime(doc["runtime"], &cfg.runtime);
 

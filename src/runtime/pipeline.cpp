@@ -698,11 +698,12 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
         const bool now_inside = clearance < rt.drone_radius_m;
         if (now_inside && !inside) {
           ++result.collisions;
+          const auto map_now = map_snapshot.load();
           log::warn("collision at t = {:.2f} s: drone at ({:.2f}, {:.2f}, {:.2f}), true clearance "
                     "{:.2f} m; the planner's map reads {:.2f} m there",
                     t, vs.position_W.x(), vs.position_W.y(), vs.position_W.z(), clearance,
                     options.ground_truth_map ? gt_field.distance(vs.position_W)
-                    : (map_snapshot.load() ? map_snapshot.load()->distance(vs.position_W) : -1.0));
+                    : (map_now ? map_now->distance(vs.position_W) : -1.0));
         }
         inside = now_inside;
         if (t + 1e-9 >= next_truth) {

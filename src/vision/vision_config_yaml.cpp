@@ -254,8 +254,8 @@ void parseGimbal(Section s, GimbalControllerConfig& g) {
   s.finish();
 }
 
-VisionConfig parseNode(const YAML::Node& doc) {
-  VisionConfig cfg;
+VisionConfig parseNode(const YAML::Node& doc, const VisionConfig& base) {
+  VisionConfig cfg = base;
   YAML::Node root = doc;
   std::string path = "vision";
   if (doc && doc.IsMap() && doc["vision"]) {
@@ -282,14 +282,14 @@ VisionConfig parseNode(const YAML::Node& doc) {
 
 }  // namespace
 
-VisionConfig parseVisionConfig(const std::string& yaml_text) {
+VisionConfig parseVisionConfig(const std::string& yaml_text, const VisionConfig& base) {
   YAML::Node doc;
   try {
     doc = YAML::Load(yaml_text);
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(std::string("vision: malformed YAML: ") + e.what());
   }
-  return parseNode(doc);
+  return parseNode(doc, base);
 }
 
 VisionConfig loadVisionConfig(const std::string& path) {

@@ -116,7 +116,8 @@ class ActorLocalizer {
 /// else the defaults are returned (a file for other modules). Missing keys keep their defaults;
 /// `_deg` variants of angle keys are accepted (see config/vision.yaml).
 /// @throws std::invalid_argument naming the key for unknown keys, wrong types or bad values.
-VisionConfig parseVisionConfig(const std::string& yaml_text);
+/// Keys the text does not name keep their value from `base`.
+VisionConfig parseVisionConfig(const std::string& yaml_text, const VisionConfig& base = {});
 /// Reads a YAML file and parses it with parseVisionConfig.
 /// @throws std::invalid_argument (as above, prefixed with the path) or when it cannot be read.
 VisionConfig loadVisionConfig(const std::string& path);
