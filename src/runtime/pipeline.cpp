@@ -12,6 +12,7 @@
 #include <optional>
 #include <thread>
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -327,6 +328,11 @@ RunResult runSimulation(const sim::Scenario& scenario_in, const AppConfig& confi
   }
   const ShotSpec shot = scenario.shot.spec;
   const RuntimeConfig& rt = config.runtime;
+  // Lock-step runs must not depend on OpenCV's thread pool: when the simulator and the camera
+  // stage call into it at once, how it splits work (and breaks ties) can vary with load, and
+  // one CI run saw a vision estimate differ between two identical runs. Run OpenCV on the
+  // calling thread; the pipeline's own threads still run in parallel.
+  if (!options.realtime) cv::setNumThreads(0);
   const planning::PlannerConfig& pcfg = config.planner;
 
   const sim::World world(scenario);
