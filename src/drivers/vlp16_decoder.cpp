@@ -293,9 +293,14 @@ Vlp16PacketKind Vlp16Decoder::push(std::span<const std::uint8_t> payload,
   // The sensor clock was reset or re-synchronised backwards (or a stamp is corrupt): close the
   // revolution in progress so that point times within one revolution never go back. Any step
   // back counts, not only large ones: a fuzzed capture with one stamp 4 ms ahead of its
-  // neighbours made a revolution's times decrease.
+  // neighbours made a revolution's times decrease. A stamp that is later than the previous
+  // packet's but earlier than its last firing (packets overlapping in time, which a real
+  // sensor never sends: a packet lasts 1.327 ms and the next starts after it) would do the
+  // same, so the test is against the revolution's last point as well.
+  const bool overlaps_revolution = current_open_ && !current_.points.empty() && !scratch_.empty() &&
+                                   scratch_.front().time_s < current_.points.back().time_s;
   if ((previous_end_s && start_s < *previous_end_s - 1.0) ||
-      (previous_start_s && start_s < *previous_start_s)) {
+      (previous_start_s && start_s < *previous_start_s) || overlaps_revolution) {
     ++counters_.time_jumps;
     if (auto partial = flush()) done->push_back(std::move(*partial));
     last_block_azimuth_cdeg_.reset();

@@ -284,6 +284,69 @@ TEST(Vlp16Decoder, ClockJumpBackClosesRevolution) {
   EXPECT_FALSE(done[0].ends_at_cut);
 }
 
+// Regression for the fuzz_vlp16_decoder finding: a stamp that goes back by milliseconds (a
+// corrupt stamp 4 ms ahead of its successor, far below the old 1 s threshold) or that lands
+// inside the previous packet's firings must close the revolution, never interleave times.
+void expectTimesNonDecreasing(const std::vector<Vlp16Revolution>& revolutions) {
+  for (const Vlp16Revolution& r : revolutions) {
+    for (std::size_t i = 1; i < r.points.size(); ++i) {
+      ASSERT_GE(r.points[i].time_s, r.points[i - 1].time_s) << "revolution " << r.sequence;
+    }
+  }
+}
+
+TEST(Vlp16Decoder, SmallStepBackClosesRevolution) {
+  Vlp16Decoder decoder;
+  std::vector<Vlp16Revolution> done;
+  // b, c continue a normally (1327 us apart); d's stamp is 4 ms before c's.
+  PacketBuilder a(1'000'000U), b(1'001'327U), c(1'002'654U), d(998'654U);
+  a.azimuths(100, 40).allChannels(2500);
+  b.azimuths(580, 40).allChannels(2500);
+  c.azimuths(1060, 40).allChannels(2500);
+  d.azimuths(1540, 40).allChannels(2500);
+  for (const auto* p : {&a, &b, &c, &d}) decoder.push(p->vec(), &done);
+  EXPECT_EQ(decoder.counters().time_jumps, 1u);
+  ASSERT_EQ(done.size(), 1u);  // a, b, c closed at d
+  EXPECT_EQ(done[0].packets, 3u);
+  auto rest = decoder.flush();
+  ASSERT_TRUE(rest);
+  EXPECT_EQ(rest->packets, 1u);  // d starts the next revolution: kept, not dropped
+  done.push_back(std::move(*rest));
+  expectTimesNonDecreasing(done);
+}
+
+TEST(Vlp16Decoder, OverlappingStampClosesRevolution) {
+  Vlp16Decoder decoder;
+  std::vector<Vlp16Revolution> done;
+  // b starts 500 us after a, inside a's 1.3 ms of firings: a later stamp, yet b's first
+  // points are earlier than a's last ones.
+  PacketBuilder a(2'000'000U), b(2'000'500U);
+  a.azimuths(100, 40).allChannels(2500);
+  b.azimuths(580, 40).allChannels(2500);
+  decoder.push(a.vec(), &done);
+  decoder.push(b.vec(), &done);
+  EXPECT_EQ(decoder.counters().time_jumps, 1u);
+  ASSERT_EQ(done.size(), 1u);
+  auto rest = decoder.flush();
+  ASSERT_TRUE(rest);
+  done.push_back(std::move(*rest));
+  expectTimesNonDecreasing(done);
+}
+
+TEST(Vlp16Decoder, BackToBackPacketsAreNoTimeJump) {
+  // The normal spacing (one packet duration, 1327 us, rounded down to whole microseconds)
+  // must not count as overlapping.
+  Vlp16Decoder decoder;
+  std::vector<Vlp16Revolution> done;
+  for (int k = 0; k < 5; ++k) {
+    PacketBuilder p(3'000'000U + 1327U * static_cast<std::uint32_t>(k));
+    p.azimuths(100 + 480 * k, 40).allChannels(2500);
+    decoder.push(p.vec(), &done);
+  }
+  EXPECT_EQ(decoder.counters().time_jumps, 0u);
+  EXPECT_TRUE(done.empty());
+}
+
 TEST(Vlp16Decoder, RangeLimitsAndNoReturn) {
   PacketBuilder packet;
   packet.azimuths(0, 40);

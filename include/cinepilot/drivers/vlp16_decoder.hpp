@@ -199,8 +199,11 @@ class Vlp16Decoder {
     std::uint64_t revolutions = 0;             ///< revolutions emitted (push + flush)
     std::uint64_t hour_rollovers = 0;          ///< stamp wrapped past the top of the hour
     std::uint64_t forced_cuts = 0;  ///< revolutions closed by `max_revolution_packets`
-    std::uint64_t time_jumps = 0;              ///< stamp went back > 1 s (not a rollover):
-                                               ///< the revolution in progress is restarted
+    /// Packets whose stamp went back (not an hour rollover): earlier than the previous
+    /// packet's stamp, or earlier than the revolution's last point (overlapping packets).
+    /// The revolution in progress is closed there and a new one starts with the packet, so
+    /// point times within a revolution never decrease.
+    std::uint64_t time_jumps = 0;
   };
 
   /// @throws std::invalid_argument when `config.validate()` fails.
