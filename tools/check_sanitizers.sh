@@ -61,9 +61,15 @@ run_one() {
   esac
   local log_dir="$build/sanitizer-logs"
   echo "=== [$san] configure $build"
+  # ccache (when installed) makes a re-run after a small edit cheap; the instrumented objects
+  # never collide with the Release ones (the flags are part of ccache's key).
+  local launcher=()
+  if command -v ccache >/dev/null 2>&1; then
+    launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+  fi
   cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCINEPILOT_SANITIZE="$san" -DCINEPILOT_BUILD_TESTS=ON -DCINEPILOT_BUILD_BENCHMARKS=OFF \
-    -DCINEPILOT_BUILD_APP=ON >/dev/null
+    -DCINEPILOT_BUILD_APP=ON "${launcher[@]}" >/dev/null
 
   local targets=()
   if [ "${#labels[@]}" -gt 0 ]; then
