@@ -75,47 +75,64 @@ const Range& elementRange(const FieldInfo& f, std::size_t i) {
   return i < f.element_ranges.size() ? f.element_ranges[i] : f.range;
 }
 
-// Checks a value against a field's kind, range, size and choices: empty when valid, else the
-// rule it breaks (the field's rule, or the element's).
-std::optional<std::string> checkValue(const FieldInfo& f, const Value& v) {
+std::string inText(const Range& r) {
+  const std::string t = r.text();
+  if (t == "any finite number") return "";
+  return " " + ((t[0] == '[' || t[0] == '(') ? "in " + t : t);
+}
+
+// What is wrong with a value: the rule it breaks and, for one bad list element, its index
+// (the message then names `key[i]` and that element's own rule).
+struct Problem {
+  std::string rule;
+  long element = -1;
+};
+
+// Checks a value against a field's kind, range, size and choices.
+std::optional<Problem> checkValue(const FieldInfo& f, const Value& v) {
   switch (f.kind) {
     case Kind::kReal:
     case Kind::kInt: {
       const double x = std::get<double>(v);
-      if (!f.range.contains(x) || (f.kind == Kind::kInt && !isIntegral(x))) return f.rule();
+      if (!f.range.contains(x) || (f.kind == Kind::kInt && !isIntegral(x)))
+        return Problem{f.rule()};
       return std::nullopt;
     }
     case Kind::kBool:
       return std::nullopt;
     case Kind::kString:
-      if (f.non_empty && std::get<std::string>(v).empty()) return f.rule();
+      if (f.non_empty && std::get<std::string>(v).empty()) return Problem{f.rule()};
       return std::nullopt;
     case Kind::kChoice: {
       const std::string& s = std::get<std::string>(v);
       for (const auto& c : f.choices)
         if (c == s) return std::nullopt;
-      return f.rule();
+      return Problem{f.rule()};
     }
     case Kind::kRealList:
     case Kind::kIntList: {
       const auto& xs = std::get<std::vector<double>>(v);
       if (f.size != 0 ? xs.size() != f.size
                       : (xs.size() < f.min_size || (f.max_size && xs.size() > f.max_size)))
-        return f.rule();
+        return Problem{f.rule()};
       for (std::size_t i = 0; i < xs.size(); ++i) {
-        if (!elementRange(f, i).contains(xs[i]) || (f.kind == Kind::kIntList && !isIntegral(xs[i])))
-          return f.rule();
+        const bool integer = f.kind == Kind::kIntList;
+        if (!elementRange(f, i).contains(xs[i]) || (integer && !isIntegral(xs[i])))
+          return Problem{
+              std::string(integer ? "an integer" : "a finite number") + inText(elementRange(f, i)),
+              long(i)};
       }
       return std::nullopt;
     }
     case Kind::kStringList: {
       const auto& xs = std::get<std::vector<std::string>>(v);
-      if (xs.size() < f.min_size || (f.max_size && xs.size() > f.max_size)) return f.rule();
+      if (xs.size() < f.min_size || (f.max_size && xs.size() > f.max_size))
+        return Problem{f.rule()};
       if (f.choices.empty()) return std::nullopt;
-      for (const auto& x : xs) {
+      for (std::size_t i = 0; i < xs.size(); ++i) {
         bool found = false;
-        for (const auto& c : f.choices) found = found || c == x;
-        if (!found) return f.rule();
+        for (const auto& c : f.choices) found = found || c == xs[i];
+        if (!found) return Problem{"one of " + join(f.choices), long(i)};
       }
       return std::nullopt;
     }
@@ -150,11 +167,14 @@ Value parseValue(const FieldInfo& f, const YAML::Node& node, const std::string& 
       std::vector<double> xs;
       for (std::size_t i = 0; i < node.size(); ++i) {
         const YAML::Node item = node[i];
-        if (!item.IsScalar()) failValue(key, written(node), f.rule());
+        const std::string rule =
+            std::string(f.kind == Kind::kIntList ? "an integer" : "a finite number") +
+            inText(elementRange(f, i));
+        if (!item.IsScalar()) failValue(key + "[" + std::to_string(i) + "]", written(item), rule);
         try {
           xs.push_back(item.as<double>());
         } catch (const YAML::Exception&) {
-          failValue(key + "[" + std::to_string(i) + "]", written(item), f.rule());
+          failValue(key + "[" + std::to_string(i) + "]", written(item), rule);
         }
       }
       return xs;
@@ -173,18 +193,6 @@ Value parseValue(const FieldInfo& f, const YAML::Node& node, const std::string& 
       break;
   }
   return 0.0;
-}
-
-// Names the list element that breaks the rule, so "grid.size[1]" is in the message.
-std::string elementKey(const FieldInfo& f, const Value& v, const std::string& key) {
-  if (f.kind != Kind::kRealList && f.kind != Kind::kIntList) return key;
-  const auto& xs = std::get<std::vector<double>>(v);
-  if (f.size != 0 && xs.size() != f.size) return key;
-  for (std::size_t i = 0; i < xs.size(); ++i) {
-    if (!elementRange(f, i).contains(xs[i]) || (f.kind == Kind::kIntList && !isIntegral(xs[i])))
-      return key + "[" + std::to_string(i) + "]";
-  }
-  return key;
 }
 
 // The distinct next key components below `prefix` ("" for the top level).
@@ -223,8 +231,12 @@ void readMap(const std::vector<FieldInfo>& fields, const YAML::Node& node, const
     if (leaf) {
       if (leaf->kind == Kind::kExternal) continue;
       const Value v = parseValue(*leaf, kv.second, key);
-      if (const auto rule = checkValue(*leaf, v))
-        failValue(elementKey(*leaf, v, key), written(kv.second), *rule);
+      if (const auto p = checkValue(*leaf, v)) {
+        if (p->element >= 0)
+          failValue(key + "[" + std::to_string(p->element) + "]",
+                    written(kv.second[std::size_t(p->element)]), p->rule);
+        failValue(key, written(kv.second), p->rule);
+      }
       try {
         leaf->set(object, v);
       } catch (const std::invalid_argument& e) {
@@ -372,8 +384,16 @@ std::optional<std::string> validate(const std::vector<FieldInfo>& fields, const 
   for (const FieldInfo& f : fields) {
     if (!f.get) continue;
     const Value v = f.get(object);
-    if (const auto rule = checkValue(f, v))
-      return elementKey(f, v, fullKey(path, f.key)) + " = " + formatValue(v) + ": must be " + *rule;
+    if (const auto p = checkValue(f, v)) {
+      std::string key = fullKey(path, f.key), value = formatValue(v);
+      if (p->element >= 0) {
+        key += "[" + std::to_string(p->element) + "]";
+        const std::size_t i = std::size_t(p->element);
+        if (const auto* xs = std::get_if<std::vector<double>>(&v)) value = num((*xs)[i]);
+        if (const auto* ss = std::get_if<std::vector<std::string>>(&v)) value = (*ss)[i];
+      }
+      return key + " = " + value + ": must be " + p->rule;
+    }
   }
   return std::nullopt;
 }

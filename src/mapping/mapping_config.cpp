@@ -15,19 +15,25 @@ Eigen::Isometry3d MappingConfig::T_B_L() const {
 }
 
 std::string MappingConfig::validate() const {
+  if (const auto e = mappingConfigFields().check(*this, "mapping")) return *e;
+  // GridSpec and OccupancyGrid::Config keep their own checks (they are built in code too).
   if (std::string e = grid.validate(); !e.empty()) return "mapping." + e;
   if (std::string e = occupancy.validate(); !e.empty()) return "mapping." + e;
-  if (!(distance_budget.backlog_share >= 0 && distance_budget.backlog_share <= 1)) {
-    return "mapping.distance_budget.backlog_share must be in [0, 1]";
-  }
-  if (!std::isfinite(truncation_m) || truncation_m <= 0) {
-    return "mapping.truncation_m must be finite and > 0";
-  }
   if (truncation_m / grid.resolution > 127) {
-    return "mapping.truncation_m must be at most 127 voxels (grid.resolution * 127)";
+    return "mapping.truncation_m = " + std::to_string(truncation_m) +
+           ": must be at most 127 voxels (grid.resolution * 127 = " +
+           std::to_string(127 * grid.resolution) + " m)";
   }
-  if (!lidar_xyz_m.allFinite()) return "mapping.lidar_mount.xyz must be finite";
-  if (!lidar_rpy_rad.allFinite()) return "mapping.lidar_mount.rpy_deg must be finite";
+  // Before any allocation: the grid's worst-case storage.
+  const double voxels = double(grid.size.x()) * double(grid.size.y()) * double(grid.size.z());
+  if (voxels > double(kMaxVoxels)) {
+    return "mapping.grid.size = [" + std::to_string(grid.size.x()) + ", " +
+           std::to_string(grid.size.y()) + ", " + std::to_string(grid.size.z()) +
+           "]: must hold at most " + std::to_string(kMaxVoxels) + " voxels (" +
+           std::to_string(std::llround(voxels)) + " voxels x " + std::to_string(kBytesPerVoxel) +
+           " bytes would need " + std::to_string(std::llround(voxels * kBytesPerVoxel / 1e6)) +
+           " MB)";
+  }
   return {};
 }
 

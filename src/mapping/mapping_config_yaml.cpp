@@ -1,8 +1,7 @@
-// YAML loader for MappingConfig; the only file that sees yaml-cpp (linked PRIVATE).
+// The field list of MappingConfig and its YAML loader; yaml-cpp stays in this file and core's
+// generic reader (both link it PRIVATE).
 #include <cmath>
 #include <fstream>
-#include <initializer_list>
-#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -12,119 +11,72 @@
 #include "cinepilot/mapping/mapping_config.hpp"
 
 namespace cinepilot::mapping {
-namespace {
 
-[[noreturn]] void fail(const std::string& key, const std::string& what) {
-  throw std::invalid_argument("mapping config: '" + key + "' " + what);
+const config::Fields<MappingConfig>& mappingConfigFields() {
+  using config::closed;
+  using config::leftOpen;
+  using M = MappingConfig;
+  static const config::Fields<MappingConfig> fields = [] {
+    config::Fields<MappingConfig> f;
+    f.section("grid", "the occupancy grid's extent (it never moves)")
+        .vector(
+            "grid.origin", [](M& c) -> Eigen::Vector3d& { return c.grid.origin; }, 3, "m",
+            closed(-1e6, 1e6), "min corner of the grid in the world frame W")
+        .number(
+            "grid.resolution", [](M& c) -> double& { return c.grid.resolution; }, "m",
+            closed(0.01, 10), "voxel edge")
+        .vector("grid.size", [](M& c) -> Eigen::Vector3i& { return c.grid.size; }, 3, "voxels",
+                closed(1, 2047),
+                "voxels per axis x, y, z; the grid and distance map cost about " +
+                    std::to_string(MappingConfig::kBytesPerVoxel) + " bytes per voxel, at most " +
+                    std::to_string(MappingConfig::kMaxVoxels) + " voxels",
+                1.0, {closed(1, 2047), closed(1, 2047), closed(1, 1023)})
+        .number(
+            "l_free", [](M& c) -> std::uint8_t& { return c.occupancy.l_free; }, "", closed(1, 255),
+            "subtracted from a voxel a ray passes through")
+        .number(
+            "l_occ", [](M& c) -> std::uint8_t& { return c.occupancy.l_occ; }, "", closed(1, 255),
+            "added to a voxel a ray ends in")
+        .number(
+            "free_threshold", [](M& c) -> std::uint8_t& { return c.occupancy.free_threshold; }, "",
+            closed(0, 126), "a voxel is free at or below this value (unknown is 127)")
+        .number(
+            "occupied_threshold",
+            [](M& c) -> std::uint8_t& { return c.occupancy.occupied_threshold; }, "",
+            closed(128, 255), "a voxel is occupied at or above this value")
+        .flag(
+            "hit_priority_in_scan", [](M& c) -> bool& { return c.occupancy.hit_priority_in_scan; },
+            "a voxel hit in a scan is not cleared by that scan's other rays")
+        .number(
+            "truncation_m", [](M& c) -> double& { return c.truncation_m; }, "m", leftOpen(0, 100),
+            "distance map truncation; at most 127 voxels and at least the planner's and "
+            "the stopping guard's reach (checked with the other sections)")
+        .section("distance_budget", "per-scan work budget of the distance map update")
+        .number(
+            "distance_budget.max_voxels",
+            [](M& c) -> std::size_t& { return c.distance_budget.max_voxels; }, "", closed(0, 1e9),
+            "work units per scan (0 applies nothing)")
+        .number(
+            "distance_budget.backlog_share",
+            [](M& c) -> double& { return c.distance_budget.backlog_share; }, "", closed(0, 1),
+            "share of the budget for the oldest pending bricks")
+        .section("lidar_mount", "the LiDAR's pose on the body, T_B_L")
+        .vector(
+            "lidar_mount.xyz", [](M& c) -> Eigen::Vector3d& { return c.lidar_xyz_m; }, 3, "m",
+            closed(-10, 10), "translation")
+        .vector(
+            "lidar_mount.rpy_deg", [](M& c) -> Eigen::Vector3d& { return c.lidar_rpy_rad; }, 3,
+            "deg", closed(-360, 360), "roll, pitch, yaw (R = Rz Ry Rx)", M_PI / 180.0);
+    return f;
+  }();
+  return fields;
 }
-
-void checkKeys(const YAML::Node& node, const std::string& prefix,
-               std::initializer_list<const char*> allowed) {
-  if (!node.IsMap()) fail(prefix.empty() ? "mapping" : prefix, "must be a map");
-  for (const auto& kv : node) {
-    const std::string key = kv.first.as<std::string>();
-    bool ok = false;
-    for (const char* a : allowed) ok = ok || key == a;
-    if (!ok) {
-      std::string list;
-      for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
-      fail(prefix + key, "is not a known key (known: " + list + ")");
-    }
-  }
-}
-
-double readDouble(const YAML::Node& node, const std::string& key) {
-  if (!node.IsScalar()) fail(key, "must be a number");
-  double v = 0;
-  try {
-    v = node.as<double>();
-  } catch (const YAML::Exception&) {
-    fail(key, "must be a number, got '" + node.Scalar() + "'");
-  }
-  if (!std::isfinite(v)) fail(key, "must be finite");
-  return v;
-}
-
-long readInt(const YAML::Node& node, const std::string& key, long lo, long hi) {
-  const double v = readDouble(node, key);
-  if (v != std::floor(v)) fail(key, "must be an integer");
-  if (v < double(lo) || v > double(hi)) {
-    fail(key, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
-  }
-  return static_cast<long>(v);
-}
-
-Eigen::Vector3d readVec3(const YAML::Node& node, const std::string& key) {
-  if (!node.IsSequence() || node.size() != 3) fail(key, "must be a list of 3 numbers");
-  return {readDouble(node[0], key + "[0]"), readDouble(node[1], key + "[1]"),
-          readDouble(node[2], key + "[2]")};
-}
-
-}  // namespace
 
 MappingConfig mappingConfigFromYaml(const YAML::Node& node) {
   MappingConfig c;
   if (!node.IsDefined() || node.IsNull()) return c;
-  try {
-    checkKeys(node, "mapping.",
-              {"grid", "l_free", "l_occ", "free_threshold", "occupied_threshold", "hit_priority_in_scan", "truncation_m",
-               "lidar_mount", "distance_budget"});
-    if (const YAML::Node g = node["grid"]) {
-      checkKeys(g, "mapping.grid.", {"origin", "resolution", "size"});
-      if (g["origin"]) c.grid.origin = readVec3(g["origin"], "mapping.grid.origin");
-      if (g["resolution"]) {
-        c.grid.resolution = readDouble(g["resolution"], "mapping.grid.resolution");
-        if (c.grid.resolution <= 0) fail("mapping.grid.resolution", "must be > 0");
-      }
-      if (const YAML::Node s = g["size"]) {
-        if (!s.IsSequence() || s.size() != 3) fail("mapping.grid.size", "must be a list of 3 integers");
-        for (int a = 0; a < 3; ++a) {
-          c.grid.size[a] = int(readInt(s[a], "mapping.grid.size[" + std::to_string(a) + "]", 1,
-                                       a < 2 ? 2047 : 1023));
-        }
-      }
-    }
-    const auto byte = [&](const char* key, std::uint8_t* out) {
-      if (node[key]) *out = std::uint8_t(readInt(node[key], std::string("mapping.") + key, 0, 255));
-    };
-    byte("l_free", &c.occupancy.l_free);
-    byte("l_occ", &c.occupancy.l_occ);
-    byte("free_threshold", &c.occupancy.free_threshold);
-    byte("occupied_threshold", &c.occupancy.occupied_threshold);
-    if (const YAML::Node h = node["hit_priority_in_scan"]) {
-      try {
-        c.occupancy.hit_priority_in_scan = h.as<bool>();
-      } catch (const YAML::Exception&) {
-        fail("mapping.hit_priority_in_scan", "must be true or false");
-      }
-    }
-    if (node["truncation_m"]) {
-      c.truncation_m = readDouble(node["truncation_m"], "mapping.truncation_m");
-    }
-    if (const YAML::Node b = node["distance_budget"]) {
-      checkKeys(b, "mapping.distance_budget.", {"max_voxels", "backlog_share"});
-      if (b["max_voxels"]) {
-        c.distance_budget.max_voxels = std::size_t(
-            readInt(b["max_voxels"], "mapping.distance_budget.max_voxels", 0, 1000000000));
-      }
-      if (b["backlog_share"]) {
-        c.distance_budget.backlog_share =
-            readDouble(b["backlog_share"], "mapping.distance_budget.backlog_share");
-      }
-    }
-    if (const YAML::Node m = node["lidar_mount"]) {
-      checkKeys(m, "mapping.lidar_mount.", {"xyz", "rpy_deg"});
-      if (m["xyz"]) c.lidar_xyz_m = readVec3(m["xyz"], "mapping.lidar_mount.xyz");
-      if (m["rpy_deg"]) {
-        c.lidar_rpy_rad = readVec3(m["rpy_deg"], "mapping.lidar_mount.rpy_deg") * (M_PI / 180.0);
-      }
-    }
-  } catch (const YAML::Exception& e) {
-    throw std::invalid_argument(std::string("mapping config: malformed YAML: ") + e.what());
-  }
-  if (const std::string e = c.validate(); !e.empty()) {
-    throw std::invalid_argument("mapping config: " + e);
-  }
+  mappingConfigFields().read(node, "mapping", c);
+  if (const std::string e = c.validate(); !e.empty()) throw std::invalid_argument(e);
   return c;
 }
 

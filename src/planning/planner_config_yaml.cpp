@@ -1,10 +1,7 @@
+// The field list of PlannerConfig and its YAML loader (yaml-cpp stays in this file and core).
 #include "cinepilot/planning/planner_config_yaml.hpp"
 
-#include <cmath>
 #include <fstream>
-#include <functional>
-#include <limits>
-#include <map>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
@@ -14,79 +11,120 @@
 namespace cinepilot::planning {
 namespace {
 
-// The scalar's text as written, for error messages.
-std::string text(const YAML::Node& node) {
-  if (node.IsScalar()) return node.Scalar();
-  if (node.IsSequence()) return "a list";
-  if (node.IsMap()) return "a map";
-  return "null";
-}
-
-[[noreturn]] void fail(const std::string& key, const YAML::Node& node, const std::string& rule) {
-  throw std::invalid_argument("planner." + key + " = " + text(node) + ": must be " + rule);
-}
-
-// A finite number (yaml-cpp also reads .inf and .nan, which no planner field accepts).
-double number(const YAML::Node& node, const std::string& key) {
-  double v = 0;
-  try {
-    if (!node.IsScalar()) fail(key, node, "a finite number");
-    v = node.as<double>();
-  } catch (const YAML::Exception&) {
-    fail(key, node, "a finite number");
-  }
-  if (!std::isfinite(v)) fail(key, node, "a finite number");
-  return v;
-}
-
-// An integer: an integral number (2, 2.0 and 1e3 are accepted, 2.5 is not) within int range;
-// validate() then applies the field's own range.
-int integer(const YAML::Node& node, const std::string& key) {
-  double v = 0;
-  try {
-    if (!node.IsScalar()) fail(key, node, "an integer");
-    v = node.as<double>();
-  } catch (const YAML::Exception&) {
-    fail(key, node, "an integer");
-  }
-  if (!std::isfinite(v) || v != std::floor(v)) fail(key, node, "an integer");
-  if (v < std::numeric_limits<int>::min() || v > std::numeric_limits<int>::max())
-    fail(key, node,
-         "an integer in [" + std::to_string(std::numeric_limits<int>::min()) + ", " +
-             std::to_string(std::numeric_limits<int>::max()) + "]");
-  return static_cast<int>(v);
-}
-
-bool boolean(const YAML::Node& node, const std::string& key) {
-  try {
-    if (node.IsScalar()) return node.as<bool>();
-  } catch (const YAML::Exception&) {
-  }
-  fail(key, node, "true or false");
-}
-
-std::vector<ColdStart> coldStarts(const YAML::Node& node, const std::string& key) {
-  const std::string names = "hover, quadratic_optimum, straight_line, blended_ideal_path";
-  if (!node.IsSequence()) fail(key, node, "a list of start names (" + names + ")");
-  std::vector<ColdStart> out;
-  for (size_t i = 0; i < node.size(); ++i) {
-    const std::string item_key = key + "[" + std::to_string(i) + "]";
-    if (!node[i].IsScalar()) fail(item_key, node[i], "one of " + names);
-    const std::string name = node[i].Scalar();
-    bool found = false;
-    for (ColdStart c : {ColdStart::Hover, ColdStart::QuadraticOptimum, ColdStart::StraightLine,
-                        ColdStart::BlendedIdealPath}) {
-      if (coldStartName(c) == name) {
-        out.push_back(c);
-        found = true;
-      }
-    }
-    if (!found) fail(item_key, node[i], "one of " + names);
-  }
-  return out;
-}
+const std::vector<ColdStart> kAllStarts = {ColdStart::Hover, ColdStart::QuadraticOptimum,
+                                           ColdStart::StraightLine, ColdStart::BlendedIdealPath};
 
 }  // namespace
+
+const config::Fields<PlannerConfig>& plannerConfigFields() {
+  using config::closed;
+  using config::leftOpen;
+  using config::open;
+  using P = PlannerConfig;
+  static const config::Fields<PlannerConfig> fields = [] {
+    config::Fields<PlannerConfig> f;
+    std::vector<std::string> start_names;
+    for (ColdStart c : kAllStarts) start_names.push_back(coldStartName(c));
+    f.number(
+         "n", [](P& c) -> int& { return c.n; }, "", closed(3, 10000),
+         "free waypoints; horizon = n * dt")
+        .number(
+            "dt", [](P& c) -> double& { return c.dt; }, "s", closed(0.01, 10), "waypoint spacing")
+        .vector(
+            "alpha", [](P& c) -> std::array<double, 3>& { return c.alpha; }, 3, "", closed(0, 1e6),
+            "smoothness weights of velocity, acceleration, jerk")
+        .number(
+            "lambda_shot", [](P& c) -> double& { return c.lambda_shot; }, "", closed(1e-6, 1e6),
+            "shot-quality weight")
+        .number(
+            "lambda_obstacle", [](P& c) -> double& { return c.lambda_obstacle; }, "",
+            closed(0, 1e6), "obstacle weight")
+        .number(
+            "lambda_occlusion", [](P& c) -> double& { return c.lambda_occlusion; }, "",
+            closed(0, 1e6), "occlusion weight")
+        .number(
+            "epsilon_obstacle_m", [](P& c) -> double& { return c.epsilon_obstacle_m; }, "m",
+            leftOpen(0, 100), "clearance below which the obstacle cost starts")
+        .number(
+            "obstacle_inflation_m", [](P& c) -> double& { return c.obstacle_inflation_m; }, "m",
+            closed(0, 100),
+            "clearance kept beyond the map's zero level (default: drone radius + half a "
+            "voxel diagonal)")
+        .number(
+            "epsilon_occlusion_m", [](P& c) -> double& { return c.epsilon_occlusion_m; }, "m",
+            leftOpen(0, 100), "epsilon of the occlusion cost")
+        .number(
+            "obstacle_samples_per_segment",
+            [](P& c) -> int& { return c.obstacle_samples_per_segment; }, "", closed(1, 100),
+            "obstacle samples per segment; n * (this + occlusion_samples) <= 2000000")
+        .number(
+            "occlusion_samples", [](P& c) -> int& { return c.occlusion_samples; }, "",
+            closed(1, 1000), "quadrature points per line of sight")
+        .number(
+            "actor_clearance_m", [](P& c) -> double& { return c.actor_clearance_m; }, "m",
+            closed(0, 100), "line of sight next to the actor the occlusion cost ignores")
+        .number(
+            "actor_height_offset_m", [](P& c) -> double& { return c.actor_height_offset_m; }, "m",
+            closed(-100, 100), "added to the forecast's z for the line of sight")
+        .number(
+            "eta", [](P& c) -> double& { return c.eta; }, "", closed(1e-3, 1e3),
+            "step scale (1 = Newton step on the quadratic terms)")
+        .number(
+            "max_iterations", [](P& c) -> int& { return c.max_iterations; }, "", closed(1, 10000),
+            "covariant steps per descent")
+        .number(
+            "relative_tolerance", [](P& c) -> double& { return c.relative_tolerance; }, "",
+            open(0, 1), "converged when a step gains less than this fraction of J")
+        .number(
+            "max_backtracks", [](P& c) -> int& { return c.max_backtracks; }, "", closed(0, 60),
+            "step halvings per iteration")
+        .number(
+            "max_warm_start_age_s", [](P& c) -> double& { return c.max_warm_start_age_s; }, "s",
+            leftOpen(0, 3600), "older warm starts are ignored")
+        .flag(
+            "restart_from_quadratic_optimum",
+            [](P& c) -> bool& { return c.restart_from_quadratic_optimum; },
+            "also probe the obstacle-free optimum after a warm-started descent")
+        .number(
+            "restart_probe_iterations", [](P& c) -> int& { return c.restart_probe_iterations; }, "",
+            closed(0, 10000), "descent steps of that probe")
+        .names(
+            "cold_starts", 1, 8, start_names,
+            "initial guesses of a cold start, in order (distinct)",
+            [](const P& c) {
+              std::vector<std::string> out;
+              for (ColdStart s : c.cold_starts) out.push_back(coldStartName(s));
+              return out;
+            },
+            [](P& c, const std::vector<std::string>& names) {
+              std::vector<ColdStart> starts;
+              for (const std::string& n : names) {
+                for (ColdStart s : kAllStarts)
+                  if (coldStartName(s) == n) starts.push_back(s);
+              }
+              c.cold_starts = starts;
+            })
+        .number(
+            "cold_start_probe_iterations",
+            [](P& c) -> int& { return c.cold_start_probe_iterations; }, "", closed(0, 10000),
+            "covariant steps each cold start gets before they are compared")
+        .number(
+            "polish_iterations", [](P& c) -> int& { return c.polish_iterations; }, "",
+            closed(0, 10000), "L-BFGS polish iterations (0 = off)")
+        .number(
+            "polish_memory", [](P& c) -> int& { return c.polish_memory; }, "", closed(1, 50),
+            "L-BFGS correction pairs")
+        .number(
+            "polish_relative_tolerance",
+            [](P& c) -> double& { return c.polish_relative_tolerance; }, "", open(0, 1),
+            "the polish stops below this relative gain")
+        .flag(
+            "polish_warm_starts", [](P& c) -> bool& { return c.polish_warm_starts; },
+            "polish warm-started plans too");
+    return f;
+  }();
+  return fields;
+}
 
 PlannerConfig plannerConfigFromYaml(const std::string& yaml_text, const PlannerConfig& base) {
   YAML::Node root;
@@ -97,105 +135,8 @@ PlannerConfig plannerConfigFromYaml(const std::string& yaml_text, const PlannerC
   }
   PlannerConfig config = base;
   if (!root.IsMap() || !root["planner"]) return config;
-  const YAML::Node planner = root["planner"];
-  if (planner.IsNull()) return config;
-  if (!planner.IsMap()) throw std::invalid_argument("planner: expected a map of settings");
-
-  using Setter = std::function<void(const YAML::Node&, const std::string&)>;
-  const std::map<std::string, Setter> setters = {
-      {"n", [&](const YAML::Node& v, const std::string& k) { config.n = integer(v, k); }},
-      {"dt", [&](const YAML::Node& v, const std::string& k) { config.dt = number(v, k); }},
-      {"alpha",
-       [&](const YAML::Node& v, const std::string& k) {
-         if (!v.IsSequence() || v.size() != 3) fail(k, v, "a list of 3 finite numbers");
-         for (int d = 0; d < 3; ++d)
-           config.alpha[d] = number(v[d], k + "[" + std::to_string(d) + "]");
-       }},
-      {"lambda_shot",
-       [&](const YAML::Node& v, const std::string& k) { config.lambda_shot = number(v, k); }},
-      {"lambda_obstacle",
-       [&](const YAML::Node& v, const std::string& k) { config.lambda_obstacle = number(v, k); }},
-      {"lambda_occlusion",
-       [&](const YAML::Node& v, const std::string& k) { config.lambda_occlusion = number(v, k); }},
-      {"epsilon_obstacle_m",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.epsilon_obstacle_m = number(v, k);
-       }},
-      {"obstacle_inflation_m",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.obstacle_inflation_m = number(v, k);
-       }},
-      {"epsilon_occlusion_m",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.epsilon_occlusion_m = number(v, k);
-       }},
-      {"obstacle_samples_per_segment",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.obstacle_samples_per_segment = integer(v, k);
-       }},
-      {"occlusion_samples",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.occlusion_samples = integer(v, k);
-       }},
-      {"actor_clearance_m",
-       [&](const YAML::Node& v, const std::string& k) { config.actor_clearance_m = number(v, k); }},
-      {"actor_height_offset_m",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.actor_height_offset_m = number(v, k);
-       }},
-      {"eta", [&](const YAML::Node& v, const std::string& k) { config.eta = number(v, k); }},
-      {"max_iterations",
-       [&](const YAML::Node& v, const std::string& k) { config.max_iterations = integer(v, k); }},
-      {"relative_tolerance",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.relative_tolerance = number(v, k);
-       }},
-      {"max_backtracks",
-       [&](const YAML::Node& v, const std::string& k) { config.max_backtracks = integer(v, k); }},
-      {"max_warm_start_age_s",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.max_warm_start_age_s = number(v, k);
-       }},
-      {"restart_probe_iterations",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.restart_probe_iterations = integer(v, k);
-       }},
-      {"restart_from_quadratic_optimum",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.restart_from_quadratic_optimum = boolean(v, k);
-       }},
-      {"cold_starts",
-       [&](const YAML::Node& v, const std::string& k) { config.cold_starts = coldStarts(v, k); }},
-      {"cold_start_probe_iterations",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.cold_start_probe_iterations = integer(v, k);
-       }},
-      {"polish_iterations",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.polish_iterations = integer(v, k);
-       }},
-      {"polish_memory",
-       [&](const YAML::Node& v, const std::string& k) { config.polish_memory = integer(v, k); }},
-      {"polish_relative_tolerance",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.polish_relative_tolerance = number(v, k);
-       }},
-      {"polish_warm_starts",
-       [&](const YAML::Node& v, const std::string& k) {
-         config.polish_warm_starts = boolean(v, k);
-       }},
-  };
-  for (const auto& entry : planner) {
-    const std::string key = entry.first.as<std::string>();
-    const auto it = setters.find(key);
-    if (it == setters.end()) {
-      std::string valid;
-      for (const auto& [name, setter] : setters) valid += (valid.empty() ? "" : ", ") + name;
-      fail(key, entry.second, "a known key (valid: " + valid + ")");
-    }
-    it->second(entry.second, key);
-  }
-  // validate() names the field as "planner.<field>", which is the YAML key.
+  plannerConfigFields().read(root["planner"], "planner", config);
+  // validate() adds the rules between fields (map samples per evaluation, distinct starts).
   if (auto error = config.validate()) throw std::invalid_argument(*error);
   return config;
 }

@@ -1,280 +1,346 @@
-// YAML loader for the `vision:` section (yaml-cpp stays private to this file).
+// The field list of VisionConfig and the loader of the `vision:` section (yaml-cpp stays in
+// this file and core's generic reader).
 #include <cmath>
 #include <fstream>
-#include <functional>
-#include <map>
-#include <set>
 #include <sstream>
 #include <stdexcept>
-#include <type_traits>
 
 #include <yaml-cpp/yaml.h>
 
 #include "cinepilot/vision/actor_localizer.hpp"
 
 namespace cinepilot::vision {
-
 namespace {
 
-constexpr double kDegToRad = M_PI / 180.0;
+constexpr double kDeg = M_PI / 180.0;
 
-/// Reads the keys of one YAML map, remembering which were consumed so unknown keys are errors.
-class Section {
- public:
-  Section(const YAML::Node& node, std::string path) : node_(node), path_(std::move(path)) {
-    if (node_ && !node_.IsNull() && !node_.IsMap()) {
-      throw std::invalid_argument(path_ + ": expected a map");
-    }
-  }
-
-  std::string key(const std::string& k) const { return path_ + "." + k; }
-
-  bool has(const std::string& k) const { return node_ && node_.IsMap() && node_[k]; }
-
-  YAML::Node raw(const std::string& k) {
-    used_.insert(k);
-    return node_[k];
-  }
-
-  template <class T>
-  void get(const std::string& k, T& out) {
-    if (!has(k)) return;
-    const YAML::Node n = raw(k);
-    try {
-      out = n.as<T>();
-    } catch (const YAML::Exception&) {
-      throw std::invalid_argument(key(k) + ": bad value '" + YAML::Dump(n) + "'");
-    }
-    if constexpr (std::is_floating_point_v<T>) {
-      if (!std::isfinite(out)) throw std::invalid_argument(key(k) + ": must be finite");
-    }
-  }
-
-  /// Number with a check; `k_deg` is accepted too when `angle` (converted to radians).
-  void number(const std::string& k, double& out, const std::function<bool(double)>& ok,
-              const char* rule, bool angle = false) {
-    std::string used = k;
-    if (has(k)) {
-      get(k, out);
-    } else if (angle) {
-      std::string deg = k;
-      const auto pos = deg.rfind("_rad");
-      if (pos != std::string::npos) deg.replace(pos, 4, "_deg");
-      if (has(deg)) {
-        get(deg, out);
-        out *= kDegToRad;
-        used = deg;
-      } else {
-        return;
-      }
-    } else {
-      return;
-    }
-    if (!ok(out)) throw std::invalid_argument(key(used) + ": must be " + rule);
-  }
-
-  void integer(const std::string& k, int& out, int min_value) {
-    if (!has(k)) return;
-    get(k, out);
-    if (out < min_value) {
-      throw std::invalid_argument(key(k) + ": must be >= " + std::to_string(min_value));
-    }
-  }
-
-  Section child(const std::string& k) {
-    if (!has(k)) return Section(YAML::Node(), key(k));
-    return Section(raw(k), key(k));
-  }
-
-  void finish() const {
-    if (!node_ || !node_.IsMap()) return;
-    for (const auto& kv : node_) {
-      const std::string k = kv.first.as<std::string>();
-      if (!used_.count(k)) throw std::invalid_argument(key(k) + ": unknown key");
-    }
-  }
-
- private:
-  YAML::Node node_;
-  std::string path_;
-  std::set<std::string> used_;
-};
-
-const auto kPositive = [](double v) { return v > 0; };
-const auto kNonNegative = [](double v) { return v >= 0; };
-const auto kUnit = [](double v) { return v >= 0 && v <= 1; };
-
-int classFromNode(const YAML::Node& n, const std::string& key) {
-  try {
-    return n.as<int>();
-  } catch (const YAML::Exception&) {
-  }
-  std::string name;
-  try {
-    name = n.as<std::string>();
-  } catch (const YAML::Exception&) {
-    throw std::invalid_argument(key + ": expected a COCO class name or id");
-  }
-  if (name == "any") return -1;
-  for (int c = 0; c < 80; ++c) {
-    if (cocoClassName(c) == name) return c;
-  }
-  throw std::invalid_argument(key + ": unknown COCO class '" + name + "'");
+// A COCO class from a name, an id (0..79) or "any" (-1, when `allow_any`).
+int classFromName(const std::string& s, bool allow_any) {
+  if (allow_any && s == "any") return -1;
+  for (int c = 0; c < 80; ++c)
+    if (cocoClassName(c) == s) return c;
+  char* end = nullptr;
+  const long id = std::strtol(s.c_str(), &end, 10);
+  if (!s.empty() && *end == '\0' && id >= 0 && id < 80) return int(id);
+  throw std::invalid_argument(std::string(allow_any ? "any, " : "") +
+                              "a COCO class name (person, bicycle, car, ...) or an id in [0, 79]");
 }
 
-void parseDetector(Section s, DetectorConfig& d) {
-  s.get("type", d.type);
-  if (d.type != "nanodet" && d.type != "centernet" && d.type != "hog") {
-    throw std::invalid_argument(s.key("type") + ": must be nanodet, centernet or hog, got '" +
-                                d.type + "'");
-  }
-  s.get("model_path", d.dnn.model_path);
-  s.integer("input_size_px", d.dnn.input_size_px, 32);
-  s.number("score_threshold", d.dnn.score_threshold, kUnit, "in [0, 1]");
-  s.number("nms_iou_threshold", d.dnn.nms_iou_threshold, kUnit, "in [0, 1]");
-  s.integer("max_detections", d.dnn.max_detections, 0);
-  if (s.has("classes")) {
-    const YAML::Node n = s.raw("classes");
-    if (!n.IsSequence()) throw std::invalid_argument(s.key("classes") + ": expected a list");
-    d.dnn.class_ids.clear();
-    for (size_t i = 0; i < n.size(); ++i) {
-      const int c = classFromNode(n[i], s.key("classes"));
-      if (c < 0 || c >= 80) throw std::invalid_argument(s.key("classes") + ": id out of range");
-      d.dnn.class_ids.push_back(c);
-    }
-    d.centernet.class_ids = d.dnn.class_ids;
-  }
-  s.get("allow_hog_fallback", d.allow_hog_fallback);
-  Section cn = s.child("centernet");
-  cn.get("model_path", d.centernet.model_path);
-  cn.number("score_threshold", d.centernet.score_threshold, kUnit, "in [0, 1]");
-  cn.number("nms_iou_threshold", d.centernet.nms_iou_threshold, kUnit, "in [0, 1]");
-  cn.integer("max_detections", d.centernet.max_detections, 0);
-  cn.finish();
-  Section hog = s.child("hog");
-  hog.number("upscale", d.hog.upscale, [](double v) { return v >= 1 && v <= 4; }, "in [1, 4]");
-  hog.get("hit_threshold", d.hog.hit_threshold);
-  hog.number("score_threshold", d.hog.score_threshold, kUnit, "in [0, 1]");
-  hog.number("nms_iou_threshold", d.hog.nms_iou_threshold, kUnit, "in [0, 1]");
-  hog.finish();
-  s.finish();
+std::string className(int c) { return c < 0 ? "any" : cocoClassName(c); }
+
+}  // namespace
+
+const config::Fields<VisionConfig>& visionConfigFields() {
+  using config::closed;
+  using config::leftOpen;
+  using config::Range;
+  using V = VisionConfig;
+  // An angle is accepted in radians (`*_rad`) and in degrees (`*_deg`); both set one member.
+  static const config::Fields<VisionConfig> fields = [] {
+    config::Fields<VisionConfig> f;
+    const auto angle = [&f](const std::string& key_rad, auto ref, Range rad_range,
+                            const std::string& doc) {
+      std::string key_deg = key_rad;
+      key_deg.replace(key_deg.rfind("_rad"), 4, "_deg");
+      const Range deg{rad_range.lo / kDeg, rad_range.hi / kDeg, rad_range.lo_open,
+                      rad_range.hi_open};
+      f.number(key_rad, ref, "rad", rad_range, doc)
+          .number(key_deg, ref, "deg", deg, doc + " (degrees)", kDeg);
+    };
+    f.section("detector", "the actor detector");
+    f.choice(
+         "detector.type", [](V & c) -> auto& { return c.detector.type; },
+         std::vector<std::pair<std::string, std::string>>{
+             {"nanodet", "nanodet"}, {"centernet", "centernet"}, {"hog", "hog"}},
+         "detector network")
+        .text(
+            "detector.model_path", [](V & c) -> auto& { return c.detector.dnn.model_path; },
+            "NanoDet ONNX model")
+        .number(
+            "detector.input_size_px", [](V & c) -> auto& { return c.detector.dnn.input_size_px; },
+            "px", closed(32, 4096), "square network input")
+        .number(
+            "detector.score_threshold",
+            [](V & c) -> auto& { return c.detector.dnn.score_threshold; }, "", closed(0, 1),
+            "detections below are dropped")
+        .number(
+            "detector.nms_iou_threshold",
+            [](V & c) -> auto& { return c.detector.dnn.nms_iou_threshold; }, "", closed(0, 1),
+            "non-maximum suppression overlap")
+        .number(
+            "detector.max_detections", [](V & c) -> auto& { return c.detector.dnn.max_detections; },
+            "", closed(0, 10000), "most detections per frame")
+        .names(
+            "detector.classes", 0, 80, {}, "COCO classes kept (names or ids; empty keeps all 80)",
+            [](const V& c) {
+              std::vector<std::string> out;
+              for (int id : c.detector.dnn.class_ids) out.push_back(className(id));
+              return out;
+            },
+            [](V& c, const std::vector<std::string>& names) {
+              std::vector<int> ids;
+              for (const std::string& n : names) ids.push_back(classFromName(n, false));
+              c.detector.dnn.class_ids = ids;
+              c.detector.centernet.class_ids = ids;
+            })
+        .flag(
+            "detector.allow_hog_fallback",
+            [](V & c) -> auto& { return c.detector.allow_hog_fallback; },
+            "no model: fall back to OpenCV's HOG people detector")
+        .section("detector.centernet", "MobileNetV3-CenterNet (type: centernet)")
+        .text(
+            "detector.centernet.model_path",
+            [](V & c) -> auto& { return c.detector.centernet.model_path; }, "CenterNet ONNX model")
+        .number(
+            "detector.centernet.score_threshold",
+            [](V & c) -> auto& { return c.detector.centernet.score_threshold; }, "", closed(0, 1),
+            "detections below are dropped")
+        .number(
+            "detector.centernet.nms_iou_threshold",
+            [](V & c) -> auto& { return c.detector.centernet.nms_iou_threshold; }, "", closed(0, 1),
+            "non-maximum suppression overlap")
+        .number(
+            "detector.centernet.max_detections",
+            [](V & c) -> auto& { return c.detector.centernet.max_detections; }, "",
+            closed(0, 10000), "most detections per frame")
+        .section("detector.hog", "OpenCV's HOG people detector (type: hog)")
+        .number(
+            "detector.hog.upscale", [](V & c) -> auto& { return c.detector.hog.upscale; }, "",
+            closed(1, 4), "image up-scaling before detection")
+        .number(
+            "detector.hog.hit_threshold",
+            [](V & c) -> auto& { return c.detector.hog.hit_threshold; }, "", closed(-100, 100),
+            "SVM margin threshold")
+        .number(
+            "detector.hog.score_threshold",
+            [](V & c) -> auto& { return c.detector.hog.score_threshold; }, "", closed(0, 1),
+            "detections below are dropped")
+        .number(
+            "detector.hog.nms_iou_threshold",
+            [](V & c) -> auto& { return c.detector.hog.nms_iou_threshold; }, "", closed(0, 1),
+            "non-maximum suppression overlap");
+
+    f.section("tracker", "the box tracker between detections");
+    f.choice(
+        "tracker.backend", [](V & c) -> auto& { return c.localizer.tracker.backend; },
+        std::vector<std::pair<std::string, std::string>>{
+            {"csrt", "csrt"}, {"kcf", "kcf"}, {"none", "none"}},
+        "tracker (none: the detector every frame)");
+    const auto t = [](auto member) {
+      return [member](V & c) -> auto& { return c.localizer.tracker.*member; };
+    };
+    using T = TrackerConfig;
+    f.number("tracker.min_template_px", t(&T::min_template_px), "px", leftOpen(0, 1024),
+             "kcf: up-scale so the box's short side is at least this")
+        .number("tracker.max_upscale", t(&T::max_upscale), "", closed(1, 16),
+                "largest up-scaling factor")
+        .number("tracker.search_window_scale", t(&T::search_window_scale), "", closed(3, 20),
+                "search window in box sizes")
+        .number("tracker.kcf_detect_threshold", t(&T::kcf_detect_threshold), "", closed(0, 1),
+                "KCF peak response below which it reports failure")
+        .number("tracker.csrt_template_size_px", t(&T::csrt_template_size_px), "px",
+                closed(16, 1024), "CSRT template size")
+        .number("tracker.csrt_max_grid_cells", t(&T::csrt_max_grid_cells), "", closed(8, 200),
+                "cap on CSRT's feature grid side")
+        .number("tracker.csrt_number_of_scales", t(&T::csrt_number_of_scales), "", closed(1, 100),
+                "CSRT scale-filter scales")
+        .number("tracker.csrt_scale_step", t(&T::csrt_scale_step), "", Range{1, 2, true, false},
+                "ratio between CSRT scales")
+        .flag("tracker.csrt_use_segmentation", t(&T::csrt_use_segmentation),
+              "CSRT colour-histogram mask")
+        .number("tracker.csrt_min_area_px2", t(&T::csrt_min_area_px2), "px^2", closed(0, 1e8),
+                "csrt: up-scale boxes smaller than this (0: never)")
+        .number("tracker.csrt_min_window_px", t(&T::csrt_min_window_px), "px", leftOpen(0, 4096),
+                "smallest CSRT search window")
+        .number("tracker.detect_every_n_frames", t(&T::detect_every_n_frames), "", closed(1, 1000),
+                "run the detector at least every N frames")
+        .flag("tracker.detect_every_frame_while_lost", t(&T::detect_every_frame_while_lost),
+              "detector on every frame while the target is lost")
+        .number("tracker.min_association_iou", t(&T::min_association_iou), "", closed(0, 1),
+                "detection <-> tracked box association gate")
+        .number("tracker.reacquire_distance_diagonals", t(&T::reacquire_distance_diagonals), "",
+                closed(0, 100), "re-acquisition gate in box diagonals")
+        .number("tracker.reacquire_gate_growth_per_s", t(&T::reacquire_gate_growth_per_s), "1/s",
+                closed(0, 1000), "gate growth in box diagonals per second lost")
+        .number("tracker.reacquire_max_size_ratio", t(&T::reacquire_max_size_ratio), "",
+                closed(1, 100), "largest size change of a re-acquired box")
+        .number("tracker.reacquire_min_appearance", t(&T::reacquire_min_appearance), "",
+                closed(-1, 1), "colour-thumbnail correlation a re-acquired box needs")
+        .number("tracker.track_min_appearance", t(&T::track_min_appearance), "", closed(-1, 1),
+                "below it the tracker's own box is distrusted")
+        .number("tracker.appearance_learning_rate", t(&T::appearance_learning_rate), "",
+                closed(0, 1), "thumbnail update per trusted frame")
+        .number("tracker.reinit_on_detection_iou", t(&T::reinit_on_detection_iou), "", closed(0, 2),
+                "re-initialise on a confirming detection above this IoU (> 1: never)")
+        .number("tracker.lost_timeout_s", t(&T::lost_timeout_s), "s", leftOpen(0, 3600),
+                "lost this long: the target is dropped")
+        .number("tracker.max_unconfirmed_detections", t(&T::max_unconfirmed_detections), "",
+                closed(1, 1000), "detections before a new target is confirmed")
+        .custom(
+            [] {
+              config::FieldInfo i;
+              i.key = "tracker.target_class";
+              i.kind = config::Kind::kString;
+              i.doc = "COCO class to acquire: any, a name or an id in [0, 79]";
+              return i;
+            }(),
+            [](const V& c) -> config::Value { return className(c.localizer.tracker.target_class); },
+            [](V& c, const config::Value& v) {
+              c.localizer.tracker.target_class = classFromName(std::get<std::string>(v), true);
+            })
+        .number("tracker.min_target_height_px", t(&T::min_target_height_px), "px", closed(0, 10000),
+                "smaller detections are not acquired")
+        .flag("tracker.roi_detection", t(&T::roi_detection),
+              "detector on a crop around the forecast while a target is held")
+        .number("tracker.roi_min_px", t(&T::roi_min_px), "px", closed(32, 4096),
+                "smallest detection crop")
+        .number("tracker.roi_box_multiple", t(&T::roi_box_multiple), "", closed(1, 100),
+                "detection crop in box sizes");
+
+    f.section("ground", "ray-casting the box to the ground");
+    f.number(
+         "ground.ground_z_m", [](V & c) -> auto& { return c.localizer.ground.ground_z_m; }, "m",
+         closed(-1e4, 1e4), "ground height in W")
+        .number(
+            "ground.max_range_m", [](V & c) -> auto& { return c.localizer.ground.max_range_m; },
+            "m", leftOpen(0, 10000), "longest ray");
+    angle(
+        "ground.min_depression_rad",
+        [](V & c) -> auto& { return c.localizer.ground.min_depression_rad; },
+        Range{0, M_PI / 2, false, true}, "rays flatter than this are not cast");
+    f.number(
+        "ground.march_step_m", [](V & c) -> auto& { return c.localizer.ground.march_step_m; }, "m",
+        leftOpen(0, 100), "ray-march step");
+
+    f.section("filter", "the actor's Kalman filter");
+    f.custom(
+        [] {
+          config::FieldInfo i;
+          i.key = "filter.model";
+          i.kind = config::Kind::kChoice;
+          i.choices = {"auto", "cv", "ctrv"};
+          i.doc = "motion model: auto (CV people, CTRV vehicles), cv or ctrv";
+          return i;
+        }(),
+        [](const V& c) -> config::Value {
+          if (c.localizer.auto_motion_model) return std::string("auto");
+          return std::string(c.localizer.filter.model == MotionModel::kCtrv ? "ctrv" : "cv");
+        },
+        [](V& c, const config::Value& v) {
+          const std::string& m = std::get<std::string>(v);
+          c.localizer.auto_motion_model = m == "auto";
+          if (m == "cv") c.localizer.filter.model = MotionModel::kConstantVelocity;
+          if (m == "ctrv") c.localizer.filter.model = MotionModel::kCtrv;
+        });
+    const auto k = [](auto member) {
+      return [member](V & c) -> auto& { return c.localizer.filter.*member; };
+    };
+    using F = ActorFilterConfig;
+    f.number("filter.cv_accel_sigma_mps2", k(&F::cv_accel_sigma_mps2), "m/s^2", leftOpen(0, 100),
+             "CV process noise")
+        .number("filter.ctrv_accel_sigma_mps2", k(&F::ctrv_accel_sigma_mps2), "m/s^2",
+                leftOpen(0, 100), "CTRV acceleration noise")
+        .number("filter.ctrv_yaw_accel_sigma_radps2", k(&F::ctrv_yaw_accel_sigma_radps2), "rad/s^2",
+                leftOpen(0, 100), "CTRV yaw acceleration noise")
+        .number("filter.init_speed_sigma_mps", k(&F::init_speed_sigma_mps), "m/s", leftOpen(0, 100),
+                "initial speed uncertainty");
+    angle("filter.init_yaw_sigma_rad", k(&F::init_yaw_sigma_rad), leftOpen(0, 2 * M_PI),
+          "initial heading uncertainty");
+    f.number("filter.init_yaw_rate_sigma_radps", k(&F::init_yaw_rate_sigma_radps), "rad/s",
+             leftOpen(0, 100), "initial yaw rate uncertainty")
+        .number("filter.meas_base_sigma_m", k(&F::meas_base_sigma_m), "m", leftOpen(0, 100),
+                "measurement noise floor")
+        .number("filter.meas_pixel_sigma_px", k(&F::meas_pixel_sigma_px), "px", closed(0, 1000),
+                "box pixel noise propagated to the ground")
+        .number("filter.meas_max_sigma_m", k(&F::meas_max_sigma_m), "m", leftOpen(0, 1000),
+                "largest measurement noise")
+        .number("filter.heading_random_walk_radps", k(&F::heading_random_walk_radps), "rad/s",
+                closed(0, 100), "heading process noise")
+        .number("filter.gate_chi2", k(&F::gate_chi2), "", leftOpen(0, 1e6),
+                "Mahalanobis gate of a measurement")
+        .number("filter.reset_after_s", k(&F::reset_after_s), "s", leftOpen(0, 3600),
+                "no measurement this long: the filter restarts")
+        .number(
+            "filter.person_centre_height_m",
+            [](V & c) -> auto& { return c.localizer.person_centre_height_m; }, "m", closed(0, 10),
+            "forecast z above the ground for people")
+        .number(
+            "filter.vehicle_centre_height_m",
+            [](V & c) -> auto& { return c.localizer.vehicle_centre_height_m; }, "m", closed(0, 10),
+            "forecast z above the ground for vehicles");
+
+    f.section("heading", "the actor's heading estimators");
+    f.number(
+        "heading.velocity_min_speed_mps",
+        [](V & c) -> auto& { return c.localizer.velocity_heading.min_speed_mps; }, "m/s",
+        closed(0, 100), "slower actors give no velocity heading");
+    angle(
+        "heading.velocity_min_sigma_rad",
+        [](V & c) -> auto& { return c.localizer.velocity_heading.min_sigma_rad; },
+        leftOpen(0, 2 * M_PI), "floor of the velocity heading's uncertainty");
+    f.flag(
+         "heading.cnn", [](V & c) -> auto& { return c.localizer.use_cnn_heading; },
+         "the trained heading network")
+        .text(
+            "heading.cnn_model_path",
+            [](V & c) -> auto& { return c.localizer.cnn_heading.model_path; },
+            "heading network ONNX model")
+        .number(
+            "heading.cnn_input_size_px",
+            [](V & c) -> auto& { return c.localizer.cnn_heading.input_size_px; }, "px",
+            closed(8, 1024), "square crop side fed to the network")
+        .number(
+            "heading.cnn_context", [](V & c) -> auto& { return c.localizer.cnn_heading.context; },
+            "", closed(1, 10), "crop size in box sizes");
+    angle(
+        "heading.cnn_sigma_rad", [](V & c) -> auto& { return c.localizer.cnn_heading.sigma_rad; },
+        leftOpen(0, 2 * M_PI), "uncertainty of a network heading");
+    f.number(
+        "heading.cnn_min_box_height_px",
+        [](V & c) -> auto& { return c.localizer.cnn_heading.min_box_height_px; }, "px",
+        closed(0, 10000), "smaller boxes get no network heading");
+
+    f.section("gimbal", "the gimbal's PD controller");
+    const auto g = [](auto member) {
+      return [member](V & c) -> auto& { return c.localizer.gimbal.*member; };
+    };
+    using G = GimbalControllerConfig;
+    f.number("gimbal.desired_u", g(&G::desired_u), "", closed(0, 1),
+             "actor's screen position, share of the width")
+        .number("gimbal.desired_v", g(&G::desired_v), "", closed(0, 1),
+                "actor's screen position, share of the height")
+        .number("gimbal.kp_per_s", g(&G::kp_per_s), "1/s", closed(0, 1000), "proportional gain")
+        .number("gimbal.kd", g(&G::kd), "", closed(0, 100), "derivative gain")
+        .number("gimbal.max_rate_radps", g(&G::max_rate_radps), "rad/s", leftOpen(0, 60),
+                "rate limit")
+        .number("gimbal.max_rate_degps", g(&G::max_rate_radps), "deg/s", leftOpen(0, 60 / kDeg),
+                "rate limit (degrees)", kDeg)
+        .number("gimbal.max_accel_radps2", g(&G::max_accel_radps2), "rad/s^2", leftOpen(0, 1000),
+                "acceleration limit");
+    angle("gimbal.min_pitch_rad", g(&G::min_pitch_rad), closed(-M_PI, M_PI),
+          "lowest pitch (below gimbal.max_pitch_rad)");
+    angle("gimbal.max_pitch_rad", g(&G::max_pitch_rad), closed(-M_PI, M_PI), "highest pitch");
+    angle("gimbal.deadband_rad", g(&G::deadband_rad), closed(0, 1), "no correction inside this");
+    return f;
+  }();
+  return fields;
 }
 
-void parseTracker(Section s, TrackerConfig& t) {
-  s.get("backend", t.backend);
-  if (t.backend != "kcf" && t.backend != "csrt" && t.backend != "none") {
-    throw std::invalid_argument(s.key("backend") + ": must be kcf, csrt or none");
-  }
-  s.number("min_template_px", t.min_template_px, kPositive, "> 0");
-  s.number("max_upscale", t.max_upscale, [](double v) { return v >= 1; }, ">= 1");
-  s.number("search_window_scale", t.search_window_scale, [](double v) { return v >= 3; }, ">= 3");
-  s.number("kcf_detect_threshold", t.kcf_detect_threshold, kUnit, "in [0, 1]");
-  s.number("csrt_template_size_px", t.csrt_template_size_px, [](double v) { return v >= 16; }, ">= 16");
-  s.number("csrt_max_grid_cells", t.csrt_max_grid_cells, [](double v) { return v >= 8; }, ">= 8");
-  s.integer("csrt_number_of_scales", t.csrt_number_of_scales, 1);
-  s.number("csrt_scale_step", t.csrt_scale_step, [](double v) { return v > 1; }, "> 1");
-  s.get("csrt_use_segmentation", t.csrt_use_segmentation);
-  s.number("csrt_min_area_px2", t.csrt_min_area_px2, kNonNegative, ">= 0");
-  s.number("csrt_min_window_px", t.csrt_min_window_px, kPositive, "> 0");
-  s.integer("detect_every_n_frames", t.detect_every_n_frames, 1);
-  s.get("detect_every_frame_while_lost", t.detect_every_frame_while_lost);
-  s.number("reacquire_gate_growth_per_s", t.reacquire_gate_growth_per_s, kNonNegative, ">= 0");
-  s.number("reacquire_max_size_ratio", t.reacquire_max_size_ratio, [](double v) { return v >= 1; }, ">= 1");
-  s.number("reacquire_min_appearance", t.reacquire_min_appearance, [](double v) { return v >= -1 && v <= 1; }, "in [-1, 1]");
-  s.number("track_min_appearance", t.track_min_appearance, [](double v) { return v >= -1 && v <= 1; }, "in [-1, 1]");
-  s.number("appearance_learning_rate", t.appearance_learning_rate, kUnit, "in [0, 1]");
-  s.number("reinit_on_detection_iou", t.reinit_on_detection_iou, kNonNegative, ">= 0");
-  s.get("roi_detection", t.roi_detection);
-  s.number("roi_min_px", t.roi_min_px, [](double v) { return v >= 32; }, ">= 32");
-  s.number("roi_box_multiple", t.roi_box_multiple, [](double v) { return v >= 1; }, ">= 1");
-  s.number("min_association_iou", t.min_association_iou, kUnit, "in [0, 1]");
-  s.number("reacquire_distance_diagonals", t.reacquire_distance_diagonals, kNonNegative, ">= 0");
-  s.number("lost_timeout_s", t.lost_timeout_s, kPositive, "> 0");
-  s.integer("max_unconfirmed_detections", t.max_unconfirmed_detections, 1);
-  if (s.has("target_class")) t.target_class = classFromNode(s.raw("target_class"), s.key("target_class"));
-  s.number("min_target_height_px", t.min_target_height_px, kNonNegative, ">= 0");
-  s.finish();
-}
-
-void parseGround(Section s, GroundProjectorConfig& g) {
-  s.get("ground_z_m", g.ground_z_m);
-  s.number("max_range_m", g.max_range_m, kPositive, "> 0");
-  s.number("min_depression_rad", g.min_depression_rad,
-           [](double v) { return v >= 0 && v < M_PI / 2; }, "in [0, pi/2)", true);
-  s.number("march_step_m", g.march_step_m, kPositive, "> 0");
-  s.finish();
-}
-
-void parseFilter(Section s, ActorLocalizerConfig& c) {
-  ActorFilterConfig& f = c.filter;
-  if (s.has("model")) {
-    std::string m;
-    s.get("model", m);
-    if (m == "auto") {
-      c.auto_motion_model = true;
-    } else if (m == "cv") {
-      c.auto_motion_model = false;
-      f.model = MotionModel::kConstantVelocity;
-    } else if (m == "ctrv") {
-      c.auto_motion_model = false;
-      f.model = MotionModel::kCtrv;
-    } else {
-      throw std::invalid_argument(s.key("model") + ": must be auto, cv or ctrv, got '" + m + "'");
-    }
-  }
-  s.number("cv_accel_sigma_mps2", f.cv_accel_sigma_mps2, kPositive, "> 0");
-  s.number("ctrv_accel_sigma_mps2", f.ctrv_accel_sigma_mps2, kPositive, "> 0");
-  s.number("ctrv_yaw_accel_sigma_radps2", f.ctrv_yaw_accel_sigma_radps2, kPositive, "> 0");
-  s.number("init_speed_sigma_mps", f.init_speed_sigma_mps, kPositive, "> 0");
-  s.number("init_yaw_sigma_rad", f.init_yaw_sigma_rad, kPositive, "> 0", true);
-  s.number("init_yaw_rate_sigma_radps", f.init_yaw_rate_sigma_radps, kPositive, "> 0");
-  s.number("meas_base_sigma_m", f.meas_base_sigma_m, kPositive, "> 0");
-  s.number("meas_pixel_sigma_px", f.meas_pixel_sigma_px, kNonNegative, ">= 0");
-  s.number("meas_max_sigma_m", f.meas_max_sigma_m, kPositive, "> 0");
-  s.number("heading_random_walk_radps", f.heading_random_walk_radps, kNonNegative, ">= 0");
-  s.number("gate_chi2", f.gate_chi2, [](double) { return true; }, "a number");
-  s.number("reset_after_s", f.reset_after_s, kPositive, "> 0");
-  s.number("person_centre_height_m", c.person_centre_height_m, kNonNegative, ">= 0");
-  s.number("vehicle_centre_height_m", c.vehicle_centre_height_m, kNonNegative, ">= 0");
-  s.finish();
-}
-
-void parseHeading(Section s, ActorLocalizerConfig& c) {
-  s.number("velocity_min_speed_mps", c.velocity_heading.min_speed_mps, kNonNegative, ">= 0");
-  s.number("velocity_min_sigma_rad", c.velocity_heading.min_sigma_rad, kPositive, "> 0", true);
-  s.get("cnn", c.use_cnn_heading);
-  s.get("cnn_model_path", c.cnn_heading.model_path);
-  s.integer("cnn_input_size_px", c.cnn_heading.input_size_px, 8);
-  s.number("cnn_context", c.cnn_heading.context, [](double v) { return v >= 1; }, ">= 1");
-  s.number("cnn_sigma_rad", c.cnn_heading.sigma_rad, kPositive, "> 0", true);
-  s.number("cnn_min_box_height_px", c.cnn_heading.min_box_height_px, kNonNegative, ">= 0");
-  s.finish();
-}
-
-void parseGimbal(Section s, GimbalControllerConfig& g) {
-  s.number("desired_u", g.desired_u, kUnit, "in [0, 1]");
-  s.number("desired_v", g.desired_v, kUnit, "in [0, 1]");
-  s.number("kp_per_s", g.kp_per_s, kNonNegative, ">= 0");
-  s.number("kd", g.kd, kNonNegative, ">= 0");
-  if (s.has("max_rate_degps")) {
-    s.number("max_rate_degps", g.max_rate_radps, kPositive, "> 0");
-    g.max_rate_radps *= kDegToRad;
-  }
-  s.number("max_rate_radps", g.max_rate_radps, kPositive, "> 0");
-  s.number("max_accel_radps2", g.max_accel_radps2, kPositive, "> 0");
-  s.number("min_pitch_rad", g.min_pitch_rad, [](double) { return true; }, "a number", true);
-  s.number("max_pitch_rad", g.max_pitch_rad, [](double) { return true; }, "a number", true);
+std::optional<std::string> validateVisionConfig(const VisionConfig& c) {
+  if (auto e = visionConfigFields().check(c, "vision")) return e;
+  const GimbalControllerConfig& g = c.localizer.gimbal;
   if (!(g.min_pitch_rad < g.max_pitch_rad)) {
-    throw std::invalid_argument(s.key("min_pitch_rad") + ": must be below max_pitch_rad");
+    return "vision.gimbal.min_pitch_rad = " + config::formatValue(g.min_pitch_rad) +
+           ": must be below vision.gimbal.max_pitch_rad = " + config::formatValue(g.max_pitch_rad);
   }
-  s.number("deadband_rad", g.deadband_rad, kNonNegative, ">= 0", true);
-  s.finish();
+  return std::nullopt;
 }
+
+namespace {
 
 VisionConfig parseNode(const YAML::Node& doc, const VisionConfig& base) {
   VisionConfig cfg = base;
   YAML::Node root = doc;
-  std::string path = "vision";
   if (doc && doc.IsMap() && doc["vision"]) {
     root = doc["vision"];
   } else if (doc && doc.IsMap()) {
@@ -286,14 +352,8 @@ VisionConfig parseNode(const YAML::Node& doc, const VisionConfig& base) {
     if (!any) return cfg;
   }
   if (!root || root.IsNull()) return cfg;
-  Section s(root, path);
-  parseDetector(s.child("detector"), cfg.detector);
-  parseTracker(s.child("tracker"), cfg.localizer.tracker);
-  parseGround(s.child("ground"), cfg.localizer.ground);
-  parseFilter(s.child("filter"), cfg.localizer);
-  parseHeading(s.child("heading"), cfg.localizer);
-  parseGimbal(s.child("gimbal"), cfg.localizer.gimbal);
-  s.finish();
+  visionConfigFields().read(root, "vision", cfg);
+  if (auto e = validateVisionConfig(cfg)) throw std::invalid_argument(*e);
   return cfg;
 }
 

@@ -106,7 +106,7 @@ TEST(ConfigFields, BadValuesNameTheFullKeyAndTheRule) {
   EXPECT_EQ(errorOf("{inner: {xyz: [1, 2]}}"),
             "sec.inner.xyz = [1, 2]: must be a list of 3 finite numbers");
   EXPECT_EQ(errorOf("{inner: {xyz: [1, .nan, 2]}}"),
-            "sec.inner.xyz[1] = [1, .nan, 2]: must be a list of 3 finite numbers");
+            "sec.inner.xyz[1] = .nan: must be a finite number");
   EXPECT_EQ(errorOf("{inner: 3}"), "sec.inner = 3: must be a map (of byte, xyz)");
 }
 

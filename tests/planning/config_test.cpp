@@ -139,7 +139,9 @@ TEST(PlannerConfig, EveryFieldHasACheckedRange) {
     const std::string prefix = std::string("planner.") + k.key + " = ";
     EXPECT_EQ(message.rfind(prefix, 0), 0u) << k.key << ": " << message;
     EXPECT_NE(message.find(": must be "), std::string::npos) << message;
-    if (k.edge != nullptr) EXPECT_EQ(messageFor(k.edge), "") << k.key;
+    if (k.edge != nullptr) {
+      EXPECT_EQ(messageFor(k.edge), "") << k.key;
+    }
   }
 }
 
@@ -218,13 +220,13 @@ planner:
 
 TEST(PlannerConfigYaml, ErrorsNameTheKey) {
   expectThrowsMentioning([] { plannerConfigFromYaml("planner: {lambda_shoot: 1}"); },
-                         "planner.lambda_shoot = 1: must be a known key");
+                         "planner.lambda_shoot: unknown key (known: n, dt, alpha");
   expectThrowsMentioning([] { plannerConfigFromYaml("planner: {n: -4}"); },
                          "planner.n = -4: must be an integer in [3, 10000]");
   expectThrowsMentioning([] { plannerConfigFromYaml("planner: {dt: fast}"); },
                          "planner.dt = fast: must be a finite number");
   expectThrowsMentioning([] { plannerConfigFromYaml("planner: {alpha: [1, 2]}"); },
-                         "planner.alpha = a list: must be a list of 3 finite numbers");
+                         "planner.alpha = [1, 2]: must be a list of 3 finite numbers");
   expectThrowsMentioning([] { plannerConfigFromYaml("planner: {alpha: [1, .nan, 2]}"); },
                          "planner.alpha[1] = .nan: must be a finite number");
   expectThrowsMentioning([] { plannerConfigFromYaml("planner: {max_iterations: 2.5}"); },
@@ -245,11 +247,11 @@ TEST(PlannerConfigYaml, RefusesNonFiniteValuesAndNonIntegers) {
         "planner.occlusion_samples = ");
   // The examples that used to abort: they are range errors now.
   expectThrowsMentioning([] { plannerConfigFromYaml("planner: {max_iterations: 1e9}"); },
-                         "planner.max_iterations = 1000000000: must be an integer in [1, 10000]");
+                         "planner.max_iterations = 1e9: must be an integer in [1, 10000]");
   expectThrowsMentioning([] { plannerConfigFromYaml("planner: {occlusion_samples: 1e8}"); },
-                         "planner.occlusion_samples = 100000000: must be an integer in [1, 1000]");
+                         "planner.occlusion_samples = 1e8: must be an integer in [1, 1000]");
   expectThrowsMentioning([] { plannerConfigFromYaml("planner: {dt: 1e-6}"); },
-                         "planner.dt = 1e-06: must be finite and in [0.01, 10]");
+                         "planner.dt = 1e-6: must be a finite number in [0.01, 10]");
   // Integral spellings of an integer are integers.
   EXPECT_EQ(plannerConfigFromYaml("planner: {max_iterations: 5e1}").max_iterations, 50);
   EXPECT_EQ(plannerConfigFromYaml("planner: {max_iterations: 40.0}").max_iterations, 40);

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include "cinepilot/core/config_fields.hpp"
 #include "cinepilot/mapping/distance_map.hpp"
 #include "cinepilot/mapping/occupancy_grid.hpp"
 
@@ -32,10 +33,23 @@ struct MappingConfig {
   /// T_B_L from `lidar_xyz_m` and `lidar_rpy_rad`.
   Eigen::Isometry3d T_B_L() const;
 
-  /// Empty string when valid, else a message naming the first bad field (e.g.
-  /// "mapping.truncation_m must be finite and > 0").
+  /// Grid and distance map storage per voxel, worst case (every brick touched): the 8-bit
+  /// occupancy value plus the distance map's 4 bytes (docs/mapping.md).
+  static constexpr std::size_t kBytesPerVoxel = 5;
+  /// Largest grid accepted (x * y * z voxels): 2 GB of worst-case storage, checked before any
+  /// allocation. The default grid has 6.25 M.
+  static constexpr std::size_t kMaxVoxels = 400'000'000;
+
+  /// Empty string when valid, else a message naming the first bad field: the ranges of
+  /// `mappingConfigFields()` ("mapping.truncation_m = -1: must be a finite number in (0, 100]"),
+  /// then the rules between fields (thresholds, truncation at most 127 voxels, the voxel
+  /// count at most kMaxVoxels).
   std::string validate() const;
 };
+
+/// Every key of the `mapping:` section with unit, range and meaning (docs/config.md); the
+/// one source of the loader's and validate()'s ranges.
+const config::Fields<MappingConfig>& mappingConfigFields();
 
 /// Reads a MappingConfig from the value of the `mapping:` key. Missing keys keep their
 /// defaults. Keys: grid {origin: [x,y,z], resolution, size: [nx,ny,nz]}, l_free, l_occ,

@@ -16,14 +16,19 @@
 
 #include <string>
 
+#include "cinepilot/core/config_fields.hpp"
 #include "cinepilot/planning/trajectory_planner.hpp"
 
 namespace cinepilot::planning {
 
+/// Every key of the `planner:` section with unit, range and meaning (docs/config.md); the
+/// loader reads through it, and its ranges are PlannerConfig::validate()'s.
+const config::Fields<PlannerConfig>& plannerConfigFields();
+
 /// Parses `yaml_text`; keys missing from `planner:` keep `base`'s values, and a document
 /// without a `planner` section returns `base`.
-/// @throws std::invalid_argument as "planner.<key> = <value>: must be <rule>" for an unknown
-///         key, a value of the wrong type (a non-finite number, a non-integer for an integer
+/// @throws std::invalid_argument as "planner.<key> = <value>: must be <rule>" for a value
+///         of the wrong type or range, "planner.<key>: unknown key (known: ...)", or a value of the wrong type (a non-finite number, a non-integer for an integer
 ///         key), or a value that fails `PlannerConfig::validate()`; and for malformed YAML or
 ///         a `planner` entry that is not a map.
 PlannerConfig plannerConfigFromYaml(const std::string& yaml_text, const PlannerConfig& base = {});

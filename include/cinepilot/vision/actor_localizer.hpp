@@ -12,6 +12,7 @@
 #include <opencv2/core.hpp>
 
 #include "cinepilot/core/camera_model.hpp"
+#include "cinepilot/core/config_fields.hpp"
 #include "cinepilot/core/types.hpp"
 #include "cinepilot/vision/actor_filter.hpp"
 #include "cinepilot/vision/detector.hpp"
@@ -110,6 +111,13 @@ class ActorLocalizer {
   GimbalController gimbal_;
   int filter_track_id_ = -1;
 };
+
+/// Every key of the `vision:` section with unit, range and meaning (docs/config.md); angle keys
+/// exist as `*_rad` and `*_deg`, both setting the same member.
+const config::Fields<VisionConfig>& visionConfigFields();
+/// The field ranges, then gimbal.min_pitch_rad < gimbal.max_pitch_rad.
+/// @return empty when valid, else "vision.<key> = <value>: must be <rule>".
+std::optional<std::string> validateVisionConfig(const VisionConfig& config);
 
 /// Parses the `vision:` section of a YAML document. Without a `vision` key the root is parsed
 /// when it has any of the section keys (detector, tracker, ground, filter, heading, gimbal),
