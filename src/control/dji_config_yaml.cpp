@@ -1,8 +1,5 @@
-// YAML -> DjiConfig for the `dji:` section of config/cinepilot.yaml. Compiled in every build
-// (the config can be checked on a machine without the SDK).
-#include <cmath>
-#include <functional>
-#include <map>
+// The field list of DjiConfig and the loader of the `dji:` section of config/cinepilot.yaml.
+// Compiled in every build (the config can be checked on a machine without the SDK).
 #include <stdexcept>
 #include <string>
 
@@ -11,55 +8,88 @@
 #include "cinepilot/control/dji_vehicle.hpp"
 
 namespace cinepilot::control {
-namespace {
 
-[[noreturn]] void fail(const std::string& key, const std::string& what) {
-  throw std::invalid_argument("dji." + key + ": " + what);
+const config::Fields<DjiConfig>& djiConfigFields() {
+  using config::closed;
+  using config::leftOpen;
+  using D = DjiConfig;
+  static const config::Fields<DjiConfig> fields = [] {
+    config::Fields<DjiConfig> f;
+    f.text(
+         "device", [](D & c) -> auto& { return c.device; }, "serial port of the OSDK UART", true)
+        .number(
+            "baud_rate", [](D & c) -> auto& { return c.baud_rate; }, "baud", closed(4800, 1000000),
+            "one of 4800, 9600, 19200, 38400, 57600, 115200, 230400, 921600, 1000000 (as set "
+            "in DJI Assistant 2)")
+        .number(
+            "app_id", [](D & c) -> auto& { return c.app_id; }, "", closed(0, 2147483647),
+            "application id from developer.dji.com (0: given elsewhere; required to fly)")
+        .text(
+            "app_key", [](D & c) -> auto& { return c.app_key; },
+            "application key (empty: given elsewhere; required to fly)")
+        .number(
+            "response_timeout_s", [](D & c) -> auto& { return c.response_timeout_s; }, "s",
+            closed(1e-3, 30), "wait for each acknowledgement (rounded up to whole seconds)")
+        .number(
+            "telemetry_rate_hz", [](D & c) -> auto& { return c.telemetry_rate_hz; }, "Hz",
+            closed(1, 1000), "package 0: attitude, velocity, altitude (SDK limit 200 Hz)")
+        .number(
+            "status_rate_hz", [](D & c) -> auto& { return c.status_rate_hz; }, "Hz",
+            closed(1, 1000), "package 1: GPS, gimbal, flight status (SDK limit 50 Hz)")
+        .number(
+            "slow_rate_hz", [](D & c) -> auto& { return c.slow_rate_hz; }, "Hz", closed(1, 1000),
+            "package 2: GPS details, home height (SDK limit 1 Hz)")
+        .number(
+            "min_gps_signal_level", [](D & c) -> auto& { return c.min_gps_signal_level; }, "",
+            closed(0, 5), "GPS gate: signal level 0 (worst) .. 5")
+        .number(
+            "min_satellites", [](D & c) -> auto& { return c.min_satellites; }, "", closed(0, 64),
+            "GPS gate: visible satellites")
+        .number(
+            "min_gps_fix_type", [](D & c) -> auto& { return c.min_gps_fix_type; }, "", closed(0, 5),
+            "GPS gate: fix type (0 disables)")
+        .number(
+            "gps_hold_s", [](D & c) -> auto& { return c.gps_hold_s; }, "s", closed(0, 600),
+            "how long the gate must hold")
+        .number(
+            "gps_wait_timeout_s", [](D & c) -> auto& { return c.gps_wait_timeout_s; }, "s",
+            closed(0, 3600), "start() fails if the gate has not passed by then (>= gps_hold_s)")
+        .flag(
+            "allow_takeoff", [](D & c) -> auto& { return c.allow_takeoff; },
+            "on the ground at start: take off (else start() fails)")
+        .number(
+            "takeoff_timeout_s", [](D & c) -> auto& { return c.takeoff_timeout_s; }, "s",
+            closed(1, 120), "how long the take-off may take")
+        .choice(
+            "on_stop", [](D & c) -> auto& { return c.on_stop; },
+            std::vector<std::pair<std::string, DjiStopAction>>{{"land", DjiStopAction::kLand},
+                                                               {"hover", DjiStopAction::kHover}},
+            "what stop() does with an airborne vehicle")
+        .number(
+            "link_timeout_s", [](D & c) -> auto& { return c.link_timeout_s; }, "s", closed(0.05, 5),
+            "older telemetry means the link is lost")
+        .number(
+            "command_ack_timeout_s", [](D & c) -> auto& { return c.command_ack_timeout_s; }, "s",
+            closed(0.1, 10), "the FC must show SDK control within this")
+        .number(
+            "gimbal_tolerance_rad", [](D & c) -> auto& { return c.gimbal_tolerance_rad; }, "rad",
+            closed(0.001, 1), "gimbal not following beyond this ...")
+        .number(
+            "gimbal_ack_timeout_s", [](D & c) -> auto& { return c.gimbal_ack_timeout_s; }, "s",
+            closed(0.2, 30), "... for this long")
+        .number(
+            "position_gain_per_s", [](D & c) -> auto& { return c.position_gain_per_s; }, "1/s",
+            closed(0, 5), "position error gain of the velocity command")
+        .number(
+            "max_horizontal_speed_mps", [](D & c) -> auto& { return c.max_horizontal_speed_mps; },
+            "m/s", leftOpen(0, 30), "horizontal command limit")
+        .number(
+            "max_vertical_speed_mps", [](D & c) -> auto& { return c.max_vertical_speed_mps; },
+            "m/s", leftOpen(0, 5), "vertical command limit");
+    return f;
+  }();
+  return fields;
 }
-
-void requireScalar(const YAML::Node& v, const std::string& key, const char* expected) {
-  if (!v.IsScalar()) fail(key, std::string("expected ") + expected);
-}
-
-int asInt(const YAML::Node& v, const std::string& key) {
-  requireScalar(v, key, "an integer");
-  try {
-    // as<long long> rejects "1.5" and "abc"; the range check keeps it an int.
-    const long long value = v.as<long long>();
-    if (value < -2147483648LL || value > 2147483647LL) fail(key, "integer out of range");
-    return static_cast<int>(value);
-  } catch (const YAML::Exception&) {
-    fail(key, "expected an integer, got '" + v.Scalar() + "'");
-  }
-}
-
-double asFiniteDouble(const YAML::Node& v, const std::string& key) {
-  requireScalar(v, key, "a number");
-  double value = 0;
-  try {
-    value = v.as<double>();
-  } catch (const YAML::Exception&) {
-    fail(key, "expected a number, got '" + v.Scalar() + "'");
-  }
-  if (!std::isfinite(value)) fail(key, "must be a finite number, got '" + v.Scalar() + "'");
-  return value;
-}
-
-bool asBool(const YAML::Node& v, const std::string& key) {
-  requireScalar(v, key, "true or false");
-  try {
-    return v.as<bool>();
-  } catch (const YAML::Exception&) {
-    fail(key, "expected true or false, got '" + v.Scalar() + "'");
-  }
-}
-
-std::string asString(const YAML::Node& v, const std::string& key) {
-  requireScalar(v, key, "a string");
-  return v.Scalar();
-}
-
-}  // namespace
 
 DjiConfig djiConfigFromYaml(const std::string& yaml_text, const DjiConfig& base) {
   YAML::Node root;
@@ -77,61 +107,7 @@ DjiConfig djiConfigFromYaml(const std::string& yaml_text, const DjiConfig& base)
     if (!root || root.IsNull()) return c;
     if (!root.IsMap()) throw std::invalid_argument("dji: expected a map of settings");
   }
-
-  using Setter = std::function<void(const YAML::Node&, const std::string&)>;
-  const auto intKey = [](int* field) -> Setter {
-    return [field](const YAML::Node& v, const std::string& k) { *field = asInt(v, k); };
-  };
-  const auto doubleKey = [](double* field) -> Setter {
-    return [field](const YAML::Node& v, const std::string& k) { *field = asFiniteDouble(v, k); };
-  };
-  const std::map<std::string, Setter> setters = {
-      {"device", [&](const YAML::Node& v, const std::string& k) { c.device = asString(v, k); }},
-      {"baud_rate", intKey(&c.baud_rate)},
-      {"app_id", intKey(&c.app_id)},
-      {"app_key", [&](const YAML::Node& v, const std::string& k) { c.app_key = asString(v, k); }},
-      {"response_timeout_s", doubleKey(&c.response_timeout_s)},
-      {"telemetry_rate_hz", intKey(&c.telemetry_rate_hz)},
-      {"status_rate_hz", intKey(&c.status_rate_hz)},
-      {"slow_rate_hz", intKey(&c.slow_rate_hz)},
-      {"min_gps_signal_level", intKey(&c.min_gps_signal_level)},
-      {"min_satellites", intKey(&c.min_satellites)},
-      {"min_gps_fix_type", intKey(&c.min_gps_fix_type)},
-      {"gps_hold_s", doubleKey(&c.gps_hold_s)},
-      {"gps_wait_timeout_s", doubleKey(&c.gps_wait_timeout_s)},
-      {"allow_takeoff",
-       [&](const YAML::Node& v, const std::string& k) { c.allow_takeoff = asBool(v, k); }},
-      {"takeoff_timeout_s", doubleKey(&c.takeoff_timeout_s)},
-      {"on_stop",
-       [&](const YAML::Node& v, const std::string& k) {
-         const std::string s = asString(v, k);
-         if (s == "land") {
-           c.on_stop = DjiStopAction::kLand;
-         } else if (s == "hover") {
-           c.on_stop = DjiStopAction::kHover;
-         } else {
-           fail(k, "expected land or hover, got '" + s + "'");
-         }
-       }},
-      {"link_timeout_s", doubleKey(&c.link_timeout_s)},
-      {"command_ack_timeout_s", doubleKey(&c.command_ack_timeout_s)},
-      {"gimbal_tolerance_rad", doubleKey(&c.gimbal_tolerance_rad)},
-      {"gimbal_ack_timeout_s", doubleKey(&c.gimbal_ack_timeout_s)},
-      {"position_gain_per_s", doubleKey(&c.position_gain_per_s)},
-      {"max_horizontal_speed_mps", doubleKey(&c.max_horizontal_speed_mps)},
-      {"max_vertical_speed_mps", doubleKey(&c.max_vertical_speed_mps)},
-  };
-  for (const auto& entry : root) {
-    if (!entry.first.IsScalar()) throw std::invalid_argument("dji: keys must be plain names");
-    const std::string key = entry.first.Scalar();
-    const auto it = setters.find(key);
-    if (it == setters.end()) {
-      std::string valid;
-      for (const auto& [name, setter] : setters) valid += (valid.empty() ? "" : ", ") + name;
-      fail(key, "unknown key (valid: " + valid + ")");
-    }
-    it->second(entry.second, key);
-  }
+  djiConfigFields().read(root, "dji", c);
   // Credentials often live outside the shared config file (a secret drop-in, a CLI flag):
   // absent ones are left to makeDjiVehicle(), which refuses them; everything else is checked.
   DjiConfig check = c;

@@ -4,6 +4,7 @@
 #include <initializer_list>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <yaml-cpp/yaml.h>
 #include <opencv2/core/persistence.hpp>
@@ -11,97 +12,73 @@
 #include "cinepilot/drivers/camera_calibration.hpp"
 
 namespace cinepilot::drivers {
-namespace {
 
-[[noreturn]] void fail(const std::string& key, const std::string& what) {
-  throw std::invalid_argument("camera config: '" + key + "' " + what);
+const config::Fields<CameraCalibration>& cameraCalibrationFields() {
+  using config::closed;
+  using C = CameraCalibration;
+  static const config::Fields<CameraCalibration> fields = [] {
+    config::Fields<CameraCalibration> f;
+    config::FieldInfo distortion;
+    distortion.key = "distortion";
+    distortion.kind = config::Kind::kRealList;
+    distortion.min_size = 4;
+    distortion.max_size = 5;
+    distortion.range = closed(-1e6, 1e6);
+    distortion.doc = "plumb-bob coefficients [k1, k2, p1, p2, k3] (k3 optional)";
+    f.number(
+         "width", [](C & c) -> auto& { return c.width_px; }, "px", closed(0, 65535),
+         "image width the intrinsics are for (0: no intrinsics given)")
+        .number(
+            "height", [](C & c) -> auto& { return c.height_px; }, "px", closed(0, 65535),
+            "image height")
+        .number(
+            "fx", [](C & c) -> auto& { return c.fx_px; }, "px", closed(0, 1e6), "focal length x")
+        .number(
+            "fy", [](C & c) -> auto& { return c.fy_px; }, "px", closed(0, 1e6), "focal length y")
+        .number(
+            "cx", [](C & c) -> auto& { return c.cx_px; }, "px", closed(0, 65535),
+            "principal point x, inside the image")
+        .number(
+            "cy", [](C & c) -> auto& { return c.cy_px; }, "px", closed(0, 65535),
+            "principal point y, inside the image")
+        .custom(
+            distortion,
+            [](const C& c) -> config::Value {
+              return std::vector<double>(c.distortion.begin(), c.distortion.end());
+            },
+            [](C& c, const config::Value& v) {
+              const auto& d = std::get<std::vector<double>>(v);
+              c.distortion = {0, 0, 0, 0, 0};
+              for (std::size_t i = 0; i < d.size() && i < 5; ++i) c.distortion[i] = d[i];
+            })
+        .section("mount", "the camera on the gimbal, T_G_C")
+        .vector(
+            "mount.xyz", [](C & c) -> auto& { return c.mount_xyz_m; }, 3, "m", closed(-10, 10),
+            "optical centre in the gimbal frame")
+        .vector(
+            "mount.rpy_deg", [](C & c) -> auto& { return c.mount_rpy_rad; }, 3, "deg",
+            closed(-360, 360), "roll, pitch, yaw", M_PI / 180.0);
+    return f;
+  }();
+  return fields;
 }
-
-void checkKeys(const YAML::Node& node, const std::string& prefix,
-               std::initializer_list<const char*> allowed) {
-  if (!node.IsMap()) fail(prefix.substr(0, prefix.size() - 1), "must be a map");
-  for (const auto& kv : node) {
-    const std::string key = kv.first.as<std::string>();
-    bool ok = false;
-    for (const char* a : allowed) ok = ok || key == a;
-    if (!ok) {
-      std::string list;
-      for (const char* a : allowed) list += std::string(list.empty() ? "" : ", ") + a;
-      fail(prefix + key, "is not a known key (known: " + list + ")");
-    }
-  }
-}
-
-double readDouble(const YAML::Node& node, const std::string& key) {
-  if (!node.IsScalar()) fail(key, "must be a number");
-  double v = 0;
-  try {
-    v = node.as<double>();
-  } catch (const YAML::Exception&) {
-    fail(key, "must be a number, got '" + node.Scalar() + "'");
-  }
-  // yaml-cpp reads .nan / .inf as numbers: refuse them here, with the key.
-  if (!std::isfinite(v)) fail(key, "must be finite, got '" + node.Scalar() + "'");
-  return v;
-}
-
-int readSize(const YAML::Node& node, const std::string& key) {
-  const double v = readDouble(node, key);
-  if (v != std::floor(v) || v < 1 || v > 65535) fail(key, "must be an integer in [1, 65535]");
-  return static_cast<int>(v);
-}
-
-Eigen::Vector3d readVec3(const YAML::Node& node, const std::string& key) {
-  if (!node.IsSequence() || node.size() != 3) fail(key, "must be a list of 3 numbers");
-  return {readDouble(node[0], key + "[0]"), readDouble(node[1], key + "[1]"),
-          readDouble(node[2], key + "[2]")};
-}
-
-}  // namespace
 
 CameraCalibration cameraCalibrationFromYaml(const std::string& camera_section_yaml,
                                             const CameraCalibration& base) {
   CameraCalibration c = base;
+  YAML::Node node;
   try {
-    YAML::Node node = YAML::Load(camera_section_yaml);
-    // A whole config document (or one holding only `camera:`) is accepted too: "camera" is
-    // never a key inside the section itself.
-    if (node.IsMap() && node["camera"]) node = node["camera"];
-    if (!node.IsDefined() || node.IsNull()) {
-      if (const std::string e = c.validate(); !e.empty()) {
-        throw std::invalid_argument("camera config: " + e);
-      }
-      return c;
-    }
-    checkKeys(node, "camera.", {"width", "height", "fx", "fy", "cx", "cy", "distortion", "mount"});
-    if (node["width"]) c.width_px = readSize(node["width"], "camera.width");
-    if (node["height"]) c.height_px = readSize(node["height"], "camera.height");
-    if (node["fx"]) c.fx_px = readDouble(node["fx"], "camera.fx");
-    if (node["fy"]) c.fy_px = readDouble(node["fy"], "camera.fy");
-    if (node["cx"]) c.cx_px = readDouble(node["cx"], "camera.cx");
-    if (node["cy"]) c.cy_px = readDouble(node["cy"], "camera.cy");
-    if (const YAML::Node d = node["distortion"]) {
-      if (!d.IsSequence() || (d.size() != 4 && d.size() != 5)) {
-        fail("camera.distortion", "must be a list [k1, k2, p1, p2, k3] (4 or 5 numbers)");
-      }
-      c.distortion = {0, 0, 0, 0, 0};
-      for (std::size_t i = 0; i < d.size(); ++i) {
-        c.distortion[i] = readDouble(d[i], "camera.distortion[" + std::to_string(i) + "]");
-      }
-    }
-    if (const YAML::Node m = node["mount"]) {
-      checkKeys(m, "camera.mount.", {"xyz", "rpy_deg"});
-      if (m["xyz"]) c.mount_xyz_m = readVec3(m["xyz"], "camera.mount.xyz");
-      if (m["rpy_deg"]) {
-        c.mount_rpy_rad = readVec3(m["rpy_deg"], "camera.mount.rpy_deg") * (M_PI / 180.0);
-      }
-    }
+    node = YAML::Load(camera_section_yaml);
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(std::string("camera config: malformed YAML: ") + e.what());
   }
-  if (const std::string e = c.validate(); !e.empty()) {
-    throw std::invalid_argument("camera config: " + e);
-  }
+  // A whole config document (or one holding only `camera:`) is accepted too: "camera" is
+  // never a key inside the section itself.
+  if (node.IsMap() && node["camera"]) node = node["camera"];
+  cameraCalibrationFields().read(node, "camera", c);
+  if (const auto e = cameraCalibrationFields().check(c, "camera")) throw std::invalid_argument(*e);
+  // All or none of the intrinsics, the principal point inside the image.
+  if (const std::string e = c.validate(); !e.empty()) throw std::invalid_argument(e);
   return c;
 }
 

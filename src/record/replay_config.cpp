@@ -1,6 +1,5 @@
 #include <cmath>
-#include <functional>
-#include <map>
+#include <vector>
 
 #include <yaml-cpp/yaml.h>
 
@@ -14,26 +13,85 @@ BagError bad(const std::string& what) {
   return BagError(BagErrorKind::kBadConfig, "replay config: " + what);
 }
 
-template <class T>
-T as(const YAML::Node& node, const std::string& key) {
-  try {
-    return node.as<T>();
-  } catch (const YAML::Exception&) {
-    throw bad("key '" + key + "' has a value of the wrong type");
-  }
-}
-
-void choice(const std::string& key, const std::string& value,
-            std::initializer_list<const char*> allowed) {
-  std::string list;
-  for (const char* a : allowed) {
-    if (value == a) return;
-    list += (list.empty() ? "" : ", ") + std::string(a);
-  }
-  throw bad("key '" + key + "' is '" + value + "', expected one of " + list);
-}
-
 }  // namespace
+
+const config::Fields<ReplayConfig>& replayConfigFields() {
+  using config::closed;
+  using R = ReplayConfig;
+  static const config::Fields<ReplayConfig> fields = [] {
+    config::Fields<ReplayConfig> f;
+    const auto topic = [&f](const char* key, std::string R::*member, const char* doc) {
+      f.text(
+          key, [member](R & c) -> auto& { return c.*member; }, doc);
+    };
+    using S = std::vector<std::pair<std::string, std::string>>;
+    topic("lidar_topic", &R::lidar_topic, "sensor_msgs/PointCloud2 scans (empty: none)");
+    topic("camera_topic", &R::camera_topic, "camera images (empty: none)");
+    f.choice(
+        "camera_type", [](R & c) -> auto& { return c.camera_type; },
+        S{{"auto", "auto"}, {"compressed", "compressed"}, {"raw", "raw"}},
+        "sensor_msgs/CompressedImage or Image (auto: from the bag)");
+    topic("camera_info_topic", &R::camera_info_topic, "sensor_msgs/CameraInfo");
+    topic("vehicle_state_topic", &R::vehicle_state_topic, "the recorder's exact vehicle states");
+    topic("pose_topic", &R::pose_topic, "vehicle pose when there are no exact states");
+    f.choice(
+        "pose_type", [](R & c) -> auto& { return c.pose_type; },
+        S{{"auto", "auto"}, {"odometry", "odometry"}, {"pose", "pose"}, {"tf", "tf"}},
+        "message type of the pose stream");
+    topic("tf_topic", &R::tf_topic, "TF stream (pose_type tf)");
+    topic("tf_world_frame", &R::tf_world_frame, "TF parent frame");
+    topic("tf_body_frame", &R::tf_body_frame, "TF child frame");
+    f.choice(
+        "odometry_twist_frame", [](R & c) -> auto& { return c.odometry_twist_frame; },
+        S{{"auto", "auto"}, {"world", "world"}, {"child", "child"}},
+        "frame of nav_msgs/Odometry twists");
+    topic("gimbal_topic", &R::gimbal_topic, "gimbal angles (absent: fixed_gimbal_deg)");
+    f.custom(
+        [] {
+          config::FieldInfo i;
+          i.key = "fixed_gimbal_deg";
+          i.kind = config::Kind::kRealList;
+          i.size = 3;
+          i.unit = "deg";
+          i.range = closed(-360, 360);
+          i.doc = "roll, pitch, yaw of a camera fixed to the body";
+          return i;
+        }(),
+        [](const R& c) -> config::Value {
+          const double deg = 180.0 / M_PI;
+          return std::vector<double>{c.fixed_gimbal.roll_rad * deg, c.fixed_gimbal.pitch_rad * deg,
+                                     c.fixed_gimbal.yaw_rad * deg};
+        },
+        [](R& c, const config::Value& v) {
+          const auto& d = std::get<std::vector<double>>(v);
+          const double rad = M_PI / 180.0;
+          c.fixed_gimbal.roll_rad = d[0] * rad;
+          c.fixed_gimbal.pitch_rad = d[1] * rad;
+          c.fixed_gimbal.yaw_rad = d[2] * rad;
+        });
+    topic("truth_box_topic", &R::truth_box_topic, "simulated runs: the actor's true box");
+    topic("exact_stamps_topic", &R::exact_stamps_topic, "the recorder's exact stamps");
+    topic("meta_topic", &R::meta_topic, "the recorder's run information");
+    topic("point_time_field", &R::point_time_field, "per-point time field of the scans");
+    f.number(
+        "point_time_scale", [](R & c) -> auto& { return c.point_time_scale; }, "s/unit",
+        config::leftOpen(0, 1e3), "point time field unit in seconds (1e-9 for ns)");
+    topic("point_ring_field", &R::point_ring_field, "per-point ring field");
+    topic("point_intensity_field", &R::point_intensity_field, "per-point intensity field");
+    topic("point_hit_field", &R::point_hit_field, "per-point hit flag (absent: all hits)");
+    f.flag(
+         "drop_non_finite_points", [](R & c) -> auto& { return c.drop_non_finite_points; },
+         "drop NaN points instead of refusing the scan")
+        .flag(
+            "require_lidar", [](R & c) -> auto& { return c.require_lidar; },
+            "a missing LiDAR stream is an error")
+        .flag(
+            "require_camera", [](R & c) -> auto& { return c.require_camera; },
+            "a missing camera stream is an error");
+    return f;
+  }();
+  return fields;
+}
 
 ReplayConfig replayConfigFromYaml(const std::string& yaml_text, const ReplayConfig& base) {
   YAML::Node root;
@@ -45,74 +103,15 @@ ReplayConfig replayConfigFromYaml(const std::string& yaml_text, const ReplayConf
   if (root.IsMap() && root["replay"]) root = root["replay"];
   ReplayConfig c = base;
   if (!root || root.IsNull()) return c;
-  if (!root.IsMap()) throw bad("the replay section must be a map");
-
-  using Setter = std::function<void(const YAML::Node&, const std::string&)>;
-  auto str = [](std::string ReplayConfig::*field, ReplayConfig& cfg) {
-    return Setter([&cfg, field](const YAML::Node& n, const std::string& k) {
-      cfg.*field = as<std::string>(n, k);
-    });
-  };
-  auto boolean = [](bool ReplayConfig::*field, ReplayConfig& cfg) {
-    return Setter(
-        [&cfg, field](const YAML::Node& n, const std::string& k) { cfg.*field = as<bool>(n, k); });
-  };
-  const std::map<std::string, Setter> setters = {
-      {"lidar_topic", str(&ReplayConfig::lidar_topic, c)},
-      {"camera_topic", str(&ReplayConfig::camera_topic, c)},
-      {"camera_type", str(&ReplayConfig::camera_type, c)},
-      {"camera_info_topic", str(&ReplayConfig::camera_info_topic, c)},
-      {"vehicle_state_topic", str(&ReplayConfig::vehicle_state_topic, c)},
-      {"pose_topic", str(&ReplayConfig::pose_topic, c)},
-      {"pose_type", str(&ReplayConfig::pose_type, c)},
-      {"tf_topic", str(&ReplayConfig::tf_topic, c)},
-      {"tf_world_frame", str(&ReplayConfig::tf_world_frame, c)},
-      {"tf_body_frame", str(&ReplayConfig::tf_body_frame, c)},
-      {"odometry_twist_frame", str(&ReplayConfig::odometry_twist_frame, c)},
-      {"gimbal_topic", str(&ReplayConfig::gimbal_topic, c)},
-      {"truth_box_topic", str(&ReplayConfig::truth_box_topic, c)},
-      {"exact_stamps_topic", str(&ReplayConfig::exact_stamps_topic, c)},
-      {"meta_topic", str(&ReplayConfig::meta_topic, c)},
-      {"point_time_field", str(&ReplayConfig::point_time_field, c)},
-      {"point_ring_field", str(&ReplayConfig::point_ring_field, c)},
-      {"point_intensity_field", str(&ReplayConfig::point_intensity_field, c)},
-      {"point_hit_field", str(&ReplayConfig::point_hit_field, c)},
-      {"drop_non_finite_points", boolean(&ReplayConfig::drop_non_finite_points, c)},
-      {"require_lidar", boolean(&ReplayConfig::require_lidar, c)},
-      {"require_camera", boolean(&ReplayConfig::require_camera, c)},
-      {"point_time_scale",
-       [&c](const YAML::Node& n, const std::string& k) {
-         const double v = as<double>(n, k);
-         if (!(v > 0) || !std::isfinite(v)) throw bad("key '" + k + "' must be > 0");
-         c.point_time_scale = v;
-       }},
-      {"fixed_gimbal_deg",
-       [&c](const YAML::Node& n, const std::string& k) {
-         if (!n.IsSequence() || n.size() != 3)
-           throw bad("key '" + k + "' must be [roll, pitch, yaw] in degrees");
-         const double deg = M_PI / 180.0;
-         c.fixed_gimbal.roll_rad = as<double>(n[0], k) * deg;
-         c.fixed_gimbal.pitch_rad = as<double>(n[1], k) * deg;
-         c.fixed_gimbal.yaw_rad = as<double>(n[2], k) * deg;
-       }},
-  };
-  for (const auto& kv : root) {
-    const std::string key = kv.first.as<std::string>();
-    const auto it = setters.find(key);
-    if (it == setters.end()) {
-      std::string known;
-      for (const auto& [name, setter] : setters) known += (known.empty() ? "" : ", ") + name;
-      throw bad("unknown key '" + key + "' (known: " + known + ")");
-    }
-    it->second(kv.second, key);
+  try {
+    replayConfigFields().read(root, "replay", c);
+  } catch (const std::invalid_argument& e) {
+    throw bad(e.what());
   }
-  choice("camera_type", c.camera_type, {"auto", "compressed", "raw"});
-  choice("pose_type", c.pose_type, {"auto", "odometry", "pose", "tf"});
-  choice("odometry_twist_frame", c.odometry_twist_frame, {"auto", "world", "child"});
   if (c.lidar_topic.empty() && c.require_lidar)
-    throw bad("lidar_topic is empty but require_lidar is true");
+    throw bad("replay.lidar_topic is empty but replay.require_lidar is true");
   if (c.camera_topic.empty() && c.require_camera)
-    throw bad("camera_topic is empty but require_camera is true");
+    throw bad("replay.camera_topic is empty but replay.require_camera is true");
   return c;
 }
 

@@ -1,5 +1,6 @@
 #include "cinepilot/runtime/app_config.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <set>
@@ -11,73 +12,98 @@
 #include "cinepilot/planning/planner_config_yaml.hpp"
 
 namespace cinepilot::runtime {
-namespace {
 
-[[noreturn]] void fail(const std::string& key, const std::string& why) {
-  throw std::invalid_argument(key + ": " + why);
+const config::Fields<RuntimeConfig>& runtimeConfigFields() {
+  using config::closed;
+  using config::leftOpen;
+  using R = RuntimeConfig;
+  static const config::Fields<RuntimeConfig> fields = [] {
+    config::Fields<RuntimeConfig> f;
+    f.number(
+         "planner_rate_hz", [](R& c) -> double& { return c.planner_rate_hz; }, "Hz", closed(1, 100),
+         "re-planning rate (pipeline time)")
+        .number(
+            "sim_step_s", [](R& c) -> double& { return c.sim_step_s; }, "s", leftOpen(0, 0.05),
+            "executor step (simulator integration step)")
+        .number(
+            "map_publish_period_s", [](R& c) -> double& { return c.map_publish_period_s; }, "s",
+            leftOpen(0, 10),
+            "how often the mapping stage publishes a map; below runtime.max_map_age_s and "
+            "the run's duration")
+        .number(
+            "drone_radius_m", [](R& c) -> double& { return c.drone_radius_m; }, "m", closed(0, 5),
+            "a collision is a true clearance below this")
+        .number(
+            "progress_period_s", [](R& c) -> double& { return c.progress_period_s; }, "s",
+            leftOpen(0, 3600), "pipeline time between progress lines")
+        .number(
+            "ring_capacity", [](R& c) -> int& { return c.ring_capacity; }, "", closed(2, 4096),
+            "slots of the LiDAR scan ring buffer")
+        .number(
+            "max_estimate_age_s", [](R& c) -> double& { return c.max_estimate_age_s; }, "s",
+            leftOpen(0, 60), "no plan on an actor estimate older than this")
+        .number(
+            "max_map_age_s", [](R& c) -> double& { return c.max_map_age_s; }, "s", leftOpen(0, 600),
+            "no plan on a map older than this")
+        .number(
+            "stage_stuck_after_s", [](R& c) -> double& { return c.stage_stuck_after_s; }, "s wall",
+            closed(0.5, 60), "a stage holding one message longer is stuck (watchdog withheld)");
+    return f;
+  }();
+  return fields;
 }
 
-double readDouble(const YAML::Node& node, const std::string& key) {
-  double v = 0;
-  try {
-    v = node.as<double>();
-  } catch (const YAML::Exception&) {
-    fail(key, "expected a number");
-  }
-  if (!std::isfinite(v)) fail(key, "must be finite");
-  return v;
+const config::Fields<control::TrajectoryFollower::Config>& controlConfigFields() {
+  using config::closed;
+  using config::leftOpen;
+  using C = control::TrajectoryFollower::Config;
+  static const config::Fields<C> fields = [] {
+    config::Fields<C> f;
+    f.number(
+         "rate_hz", [](C& c) -> double& { return c.rate_hz; }, "Hz", closed(20, 1000),
+         "control rate")
+        .number(
+            "safety_margin_m", [](C& c) -> double& { return c.safety_margin_m; }, "m",
+            leftOpen(0, 10),
+            "clearance the safety gate requires at the setpoint and on the way to it; below "
+            "mapping.truncation_m")
+        .number(
+            "stale_timeout_s", [](C& c) -> double& { return c.stale_timeout_s; }, "s",
+            leftOpen(0, 10), "hold once the last plan is older than this")
+        .choice(
+            "interpolation", [](C& c) -> control::Interpolation& { return c.interpolation; },
+            std::vector<std::pair<std::string, control::Interpolation>>{
+                {"linear", control::Interpolation::kLinear},
+                {"cubic", control::Interpolation::kCubic}},
+            "between waypoints")
+        .number(
+            "max_feedforward_speed_mps",
+            [](C& c) -> double& { return c.max_feedforward_speed_mps; }, "m/s", leftOpen(0, 50),
+            "feed-forward velocity clip")
+        .number(
+            "braking_decel_mps2", [](C& c) -> double& { return c.braking_decel_mps2; }, "m/s^2",
+            closed(0, 50), "braking governor deceleration (0 = off)")
+        .number(
+            "braking_step_m", [](C& c) -> double& { return c.braking_step_m; }, "m", leftOpen(0, 5),
+            "step of the governor's march along the direction of motion")
+        .number(
+            "min_segment_samples", [](C& c) -> int& { return c.min_segment_samples; }, "",
+            closed(1, 1000), "fewest gate samples on the vehicle-to-setpoint segment")
+        .number(
+            "max_segment_samples", [](C& c) -> int& { return c.max_segment_samples; }, "",
+            closed(1, 10000), "most gate samples on that segment (>= min_segment_samples)")
+        .section("guard", "the stopping guard (its map, radius and latency follow from the run)")
+        .number(
+            "guard.decel_mps2", [](C& c) -> double& { return c.guard.decel_mps2; }, "m/s^2",
+            leftOpen(0, 50),
+            "deceleration of the stopping trajectory (capped by the vehicle's limit)")
+        .number(
+            "guard.max_samples", [](C& c) -> int& { return c.guard.max_samples; }, "",
+            closed(16, 100000), "most field queries per check");
+    return f;
+  }();
+  return fields;
 }
-
-int readInt(const YAML::Node& node, const std::string& key, int lo, int hi) {
-  const double v = readDouble(node, key);
-  if (v != std::floor(v)) fail(key, "expected an integer, got " + node.as<std::string>());
-  if (v < lo || v > hi) {
-    fail(key, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
-                  node.as<std::string>());
-  }
-  return static_cast<int>(v);
-}
-
-void parseRuntime(const YAML::Node& node, RuntimeConfig* rt) {
-  if (!node.IsMap()) fail("runtime", "must be a map");
-  for (const auto& kv : node) {
-    const std::string k = kv.first.as<std::string>();
-    const std::string key = "runtime." + k;
-    if (k == "planner_rate_hz") rt->planner_rate_hz = readDouble(kv.second, key);
-    else if (k == "sim_step_s") rt->sim_step_s = readDouble(kv.second, key);
-    else if (k == "map_publish_period_s") rt->map_publish_period_s = readDouble(kv.second, key);
-    else if (k == "drone_radius_m") rt->drone_radius_m = readDouble(kv.second, key);
-    else if (k == "progress_period_s") rt->progress_period_s = readDouble(kv.second, key);
-    else if (k == "ring_capacity") rt->ring_capacity = readInt(kv.second, key, 2, 4096);
-    else if (k == "max_estimate_age_s") rt->max_estimate_age_s = readDouble(kv.second, key);
-    else if (k == "max_map_age_s") rt->max_map_age_s = readDouble(kv.second, key);
-    else if (k == "stage_stuck_after_s") rt->stage_stuck_after_s = readDouble(kv.second, key);
-    else fail(key, "unknown key");
-  }
-}
-
-void parseControl(const YAML::Node& node, control::TrajectoryFollower::Config* c) {
-  if (!node.IsMap()) fail("control", "must be a map");
-  for (const auto& kv : node) {
-    const std::string k = kv.first.as<std::string>();
-    const std::string key = "control." + k;
-    if (k == "rate_hz") c->rate_hz = readDouble(kv.second, key);
-    else if (k == "safety_margin_m") c->safety_margin_m = readDouble(kv.second, key);
-    else if (k == "stale_timeout_s") c->stale_timeout_s = readDouble(kv.second, key);
-    else if (k == "max_feedforward_speed_mps") c->max_feedforward_speed_mps = readDouble(kv.second, key);
-    else if (k == "braking_decel_mps2") c->braking_decel_mps2 = readDouble(kv.second, key);
-    else if (k == "interpolation") {
-      const std::string v = kv.second.IsScalar() ? kv.second.as<std::string>() : "<not a string>";
-      if (v == "linear") c->interpolation = control::Interpolation::kLinear;
-      else if (v == "cubic") c->interpolation = control::Interpolation::kCubic;
-      else fail(key, "must be linear or cubic, got '" + v + "'");
-    } else {
-      fail(key, "unknown key");
-    }
-  }
-}
-
-}  // namespace
 
 planning::PlannerConfig flightPlannerDefaults() {
   planning::PlannerConfig c;
@@ -100,19 +126,47 @@ control::TrajectoryFollower::Config flightControlDefaults() {
 }
 
 std::optional<std::string> RuntimeConfig::validate() const {
-  auto bad = [](const char* k, double v, const char* rule) {
-    return std::optional<std::string>(std::string("runtime.") + k + " = " + std::to_string(v) +
-                                      ": " + rule);
+  return runtimeConfigFields().check(*this, "runtime");
+}
+
+std::optional<std::string> checkAppConfig(const AppConfig& c) {
+  if (const std::string e = c.mapping.validate(); !e.empty()) return e;
+  if (auto e = c.planner.validate()) return e;  // "planner.<key> = ..."
+  if (auto e = controlConfigFields().check(c.control, "control")) return e;
+  if (auto e = c.control.validate()) return e;
+  if (auto e = c.runtime.validate()) return e;
+  const auto num = [](double v) {
+    std::ostringstream s;
+    s << v;
+    return s.str();
   };
-  if (!(planner_rate_hz >= 1 && planner_rate_hz <= 100)) return bad("planner_rate_hz", planner_rate_hz, "must be in [1, 100]");
-  if (!(sim_step_s > 0 && sim_step_s <= 0.05)) return bad("sim_step_s", sim_step_s, "must be in (0, 0.05]");
-  if (!(map_publish_period_s > 0 && map_publish_period_s <= 10)) return bad("map_publish_period_s", map_publish_period_s, "must be in (0, 10]");
-  if (!(drone_radius_m >= 0 && drone_radius_m <= 5)) return bad("drone_radius_m", drone_radius_m, "must be in [0, 5]");
-  if (!(progress_period_s > 0 && progress_period_s <= 3600)) return bad("progress_period_s", progress_period_s, "must be in (0, 3600]");
-  if (ring_capacity < 2 || ring_capacity > 4096) return bad("ring_capacity", ring_capacity, "must be an integer in [2, 4096]");
-  if (!(max_estimate_age_s > 0 && max_estimate_age_s <= 60)) return bad("max_estimate_age_s", max_estimate_age_s, "must be in (0, 60]");
-  if (!(max_map_age_s > 0 && max_map_age_s <= 600)) return bad("max_map_age_s", max_map_age_s, "must be in (0, 600]");
-  if (!(stage_stuck_after_s >= 0.5 && stage_stuck_after_s <= 60)) return bad("stage_stuck_after_s", stage_stuck_after_s, "must be in [0.5, 60]");
+  // Rules between sections: settings each in range that together cannot fly.
+  const double res = c.mapping.grid.resolution, trunc = c.mapping.truncation_m;
+  // The obstacle cost acts below inflation + epsilon of clearance; the distance map reads at
+  // most the truncation, so beyond it the cost has no gradient and the path check cannot
+  // certify the inflation.
+  const double planner_reach = c.planner.obstacle_inflation_m + c.planner.epsilon_obstacle_m;
+  if (planner_reach > trunc) {
+    return "mapping.truncation_m = " + num(trunc) +
+           ": must be at least planner.obstacle_inflation_m + planner.epsilon_obstacle_m = " +
+           num(planner_reach) + " m (with grid.resolution " + num(res) +
+           " m the inflation is the drone radius + half a voxel diagonal)";
+  }
+  // The stopping guard keeps drone radius + half a voxel diagonal; the gate requires its
+  // margin. A map that cannot read that far would stop the vehicle everywhere.
+  const double guard_reach =
+      std::max(c.runtime.drone_radius_m + 0.5 * std::sqrt(3.0) * res, c.control.safety_margin_m);
+  if (guard_reach >= trunc) {
+    return "mapping.truncation_m = " + num(trunc) +
+           ": must exceed what the stopping guard and safety gate need, max(runtime.drone_radius_m "
+           "+ half a voxel diagonal, control.safety_margin_m) = " +
+           num(guard_reach) + " m";
+  }
+  if (c.runtime.map_publish_period_s >= c.runtime.max_map_age_s) {
+    return "runtime.map_publish_period_s = " + num(c.runtime.map_publish_period_s) +
+           ": must be below runtime.max_map_age_s = " + num(c.runtime.max_map_age_s) +
+           " (every map would be too old to plan on)";
+  }
   return std::nullopt;
 }
 
@@ -127,17 +181,20 @@ AppConfig parseAppConfig(const std::string& yaml_text) {
   if (!doc || doc.IsNull()) return cfg;
   if (!doc.IsMap()) throw std::invalid_argument("config: the top level must be a map of sections");
   static const std::set<std::string> kSections{"mapping", "planner", "vision", "control",
-                                               "runtime", "camera",  "dji",  "replay"};
+                                               "runtime", "camera",  "dji",    "replay"};
   for (const auto& kv : doc) {
     const std::string k = kv.first.as<std::string>();
     if (!kSections.count(k))
-      fail(k, "unknown section (valid: mapping, planner, vision, control, runtime, camera, dji, replay)");
+      throw std::invalid_argument(
+          k +
+          ": unknown section (known: mapping, planner, vision, control, runtime, camera, dji, "
+          "replay)");
   }
   // Sections read by the adapters' own loaders (drivers, DJI) when the app builds them.
   auto section = [&](const char* name) -> std::string {
     const YAML::Node n = doc[name];
     if (!n || n.IsNull()) return {};
-    if (!n.IsMap()) fail(name, "must be a map");
+    if (!n.IsMap()) throw std::invalid_argument(std::string(name) + ": must be a map");
     YAML::Emitter out;
     out << n;
     return out.c_str();
@@ -148,20 +205,18 @@ AppConfig parseAppConfig(const std::string& yaml_text) {
   if (doc["mapping"]) cfg.mapping = mapping::mappingConfigFromYaml(doc["mapping"]);
   if (doc["planner"]) cfg.planner = planning::plannerConfigFromYaml(yaml_text, cfg.planner);
   if (doc["vision"]) cfg.vision = vision::parseVisionConfig(yaml_text, cfg.vision);
-  if (doc["control"]) parseControl(doc["control"], &cfg.control);
-  if (doc["runtime"]) parseRuntime(doc["runtime"], &cfg.runtime);
+  controlConfigFields().read(doc["control"], "control", cfg.control);
+  runtimeConfigFields().read(doc["runtime"], "runtime", cfg.runtime);
   // The planner's obstacle inflation follows from the map unless the file sets it: the drone's
   // radius plus half a voxel diagonal (distances are between voxel centres).
-  const bool inflation_given = doc["planner"] && doc["planner"].IsMap() && doc["planner"]["obstacle_inflation_m"];
+  const bool inflation_given =
+      doc["planner"] && doc["planner"].IsMap() && doc["planner"]["obstacle_inflation_m"];
   if (!inflation_given) {
     cfg.planner.obstacle_inflation_m =
         planning::inflationForResolution(cfg.runtime.drone_radius_m, cfg.mapping.grid.resolution);
   }
 
-  if (const std::string e = cfg.mapping.validate(); !e.empty()) throw std::invalid_argument("mapping: " + e);
-  if (auto e = cfg.planner.validate()) throw std::invalid_argument(*e);  // "planner.<key> = ..." 
-  if (auto e = cfg.control.validate()) throw std::invalid_argument("control: " + *e);
-  if (auto e = cfg.runtime.validate()) throw std::invalid_argument(*e);
+  if (auto e = checkAppConfig(cfg)) throw std::invalid_argument(*e);
   return cfg;
 }
 

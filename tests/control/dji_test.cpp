@@ -273,25 +273,25 @@ std::string yamlError(const std::string& text) {
 TEST(DjiConfigYaml, RejectsUnknownKeysWrongTypesAndNonFinite) {
   EXPECT_NE(yamlError("baudrate: 921600\n").find("dji.baudrate: unknown key"), std::string::npos)
       << yamlError("baudrate: 921600\n");
-  EXPECT_NE(yamlError("baudrate: 1\n").find("valid: "), std::string::npos);
-  EXPECT_NE(yamlError("baud_rate: fast\n").find("dji.baud_rate: expected an integer"),
+  EXPECT_NE(yamlError("baudrate: 1\n").find("known: "), std::string::npos);
+  EXPECT_NE(yamlError("baud_rate: fast\n").find("dji.baud_rate = fast: must be an integer"),
             std::string::npos);
-  EXPECT_NE(yamlError("baud_rate: 921600.5\n").find("dji.baud_rate: expected an integer"),
+  EXPECT_NE(yamlError("baud_rate: 921600.5\n").find("dji.baud_rate = 921600.5: must be an integer"),
             std::string::npos);
-  EXPECT_NE(yamlError("gps_hold_s: .nan\n").find("dji.gps_hold_s: must be a finite number"),
+  EXPECT_NE(yamlError("gps_hold_s: .nan\n").find("dji.gps_hold_s = .nan: must be a finite number"),
             std::string::npos)
       << yamlError("gps_hold_s: .nan\n");
   EXPECT_NE(yamlError("link_timeout_s: .inf\n").find("dji.link_timeout_s"), std::string::npos);
-  EXPECT_NE(yamlError("gps_hold_s: [1, 2]\n").find("dji.gps_hold_s: expected a number"),
+  EXPECT_NE(yamlError("gps_hold_s: [1, 2]\n").find("dji.gps_hold_s = [1, 2]: must be a finite number"),
             std::string::npos);
-  EXPECT_NE(yamlError("allow_takeoff: maybe\n").find("dji.allow_takeoff: expected true or false"),
+  EXPECT_NE(yamlError("allow_takeoff: maybe\n").find("dji.allow_takeoff = maybe: must be true or false"),
             std::string::npos);
-  EXPECT_NE(yamlError("on_stop: crash\n").find("dji.on_stop: expected land or hover"),
+  EXPECT_NE(yamlError("on_stop: crash\n").find("dji.on_stop = crash: must be one of land, hover"),
             std::string::npos);
-  EXPECT_NE(yamlError("device: {a: 1}\n").find("dji.device: expected a string"), std::string::npos);
+  EXPECT_NE(yamlError("device: {a: 1}\n").find("dji.device = {a: 1}: must be a non-empty string"), std::string::npos);
   EXPECT_NE(yamlError("status_rate_hz: 200\n").find("dji.status_rate_hz = 200 exceeds 50 Hz"),
             std::string::npos);
-  EXPECT_NE(yamlError("app_id: 99999999999\n").find("dji.app_id: integer out of range"),
+  EXPECT_NE(yamlError("app_id: 99999999999\n").find("dji.app_id = 99999999999: must be an integer in [0, 2147483647]"),
             std::string::npos);
   EXPECT_NE(yamlError("[1, 2]\n").find("dji: expected a map"), std::string::npos);
   EXPECT_NE(yamlError("a: [1,\n").find("dji: malformed YAML"), std::string::npos);

@@ -117,26 +117,26 @@ TEST(CameraCalibrationTest, ReadsAGoodSection) {
 
 TEST(CameraCalibrationTest, UnknownKeysAreRejectedNamingTheKey) {
   const std::string top = errorOf([] { cameraCalibrationFromYaml("camera:\n  focal: 3\n"); });
-  EXPECT_NE(top.find("'camera.focal'"), std::string::npos) << top;
-  EXPECT_NE(top.find("not a known key"), std::string::npos) << top;
+  EXPECT_NE(top.find("camera.focal: unknown key"), std::string::npos) << top;
+  EXPECT_NE(top.find("(known: width, height, fx"), std::string::npos) << top;
   const std::string nested = errorOf(
       [] { cameraCalibrationFromYaml("mount:\n  xyz: [0, 0, 0]\n  quat: [1, 0, 0, 0]\n"); });
-  EXPECT_NE(nested.find("'camera.mount.quat'"), std::string::npos) << nested;
+  EXPECT_NE(nested.find("camera.mount.quat: unknown key (known: xyz, rpy_deg)"), std::string::npos) << nested;
 }
 
 TEST(CameraCalibrationTest, NonFiniteAndWrongTypesAreRefused) {
   const std::string nan = errorOf([] {
     cameraCalibrationFromYaml("width: 640\nheight: 480\nfx: .nan\nfy: 500\ncx: 320\ncy: 240\n");
   });
-  EXPECT_NE(nan.find("'camera.fx'"), std::string::npos) << nan;
+  EXPECT_NE(nan.find("camera.fx = .nan: "), std::string::npos) << nan;
   EXPECT_NE(nan.find("finite"), std::string::npos) << nan;
   const std::string inf =
       errorOf([] { cameraCalibrationFromYaml("distortion: [0, .inf, 0, 0, 0]"); });
-  EXPECT_NE(inf.find("'camera.distortion[1]'"), std::string::npos) << inf;
+  EXPECT_NE(inf.find("camera.distortion[1] = .inf: must be a finite number"), std::string::npos) << inf;
   const std::string word = errorOf([] { cameraCalibrationFromYaml("cy: middle"); });
-  EXPECT_NE(word.find("'camera.cy'"), std::string::npos) << word;
+  EXPECT_NE(word.find("camera.cy = middle: must be a finite number"), std::string::npos) << word;
   const std::string frac = errorOf([] { cameraCalibrationFromYaml("width: 640.5"); });
-  EXPECT_NE(frac.find("'camera.width'"), std::string::npos) << frac;
+  EXPECT_NE(frac.find("camera.width = 640.5: must be an integer"), std::string::npos) << frac;
   const std::string bad_yaml = errorOf([] { cameraCalibrationFromYaml("fx: [1, 2"); });
   EXPECT_NE(bad_yaml.find("malformed YAML"), std::string::npos) << bad_yaml;
 }

@@ -764,7 +764,7 @@ replay:
     }
     return std::string("no error");
   };
-  EXPECT_NE(message("replay: {lidar_topik: /x}").find("'lidar_topik'"), std::string::npos);
+  EXPECT_NE(message("replay: {lidar_topik: /x}").find("replay.lidar_topik: unknown key"), std::string::npos);
   EXPECT_NE(message("pose_type: gps").find("pose_type"), std::string::npos);
   EXPECT_NE(message("require_lidar: maybe").find("require_lidar"), std::string::npos);
   EXPECT_NE(message("fixed_gimbal_deg: 3").find("fixed_gimbal_deg"), std::string::npos);

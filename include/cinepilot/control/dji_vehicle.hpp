@@ -27,6 +27,7 @@
 #include <Eigen/Geometry>
 
 #include "cinepilot/control/flight_interface.hpp"
+#include "cinepilot/core/config_fields.hpp"
 #include "cinepilot/core/frames.hpp"
 
 namespace cinepilot::control {
@@ -107,14 +108,19 @@ struct DjiConfig {
   std::optional<std::string> validate() const;
 };
 
+/// Every key of the `dji:` section with unit, range and meaning (docs/config.md). Its ranges
+/// refuse absurd values; `DjiConfig::validate()` adds the SDK's exact rules (baud rates,
+/// per-topic rate limits, the link timeout against the rates).
+const config::Fields<DjiConfig>& djiConfigFields();
+
 /// Parses the text of the `dji:` section (a YAML map of the `DjiConfig` keys above; a document
 /// whose only top-level key is `dji` is accepted too). Keys that are absent keep `base`'s
 /// values; an empty or null document returns `base`. `on_stop` takes `land` or `hover`.
 /// `app_id` 0 and an empty `app_key` are let through (credentials may come from elsewhere;
 /// `makeDjiVehicle` refuses them); every other value is checked with `DjiConfig::validate()`.
-/// @throws std::invalid_argument with one line naming the key (`dji.<key>: ...`) for malformed
-/// YAML, an unknown key (the valid ones are listed), a wrong type, a non-finite number, or a
-/// result that fails `DjiConfig::validate()`.
+/// @throws std::invalid_argument with one line naming the key (`dji.<key> = <value>: must be
+/// <rule>`, `dji.<key>: unknown key (known: ...)`) for malformed YAML, an unknown key, a wrong
+/// type, a non-finite or out-of-range number, or a result that fails `DjiConfig::validate()`.
 DjiConfig djiConfigFromYaml(const std::string& yaml_text_of_the_dji_section, const DjiConfig& base);
 
 /// Typed state of the adapter, for the runtime's status line and decisions.

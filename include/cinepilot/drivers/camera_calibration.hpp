@@ -13,6 +13,7 @@
 #include <opencv2/core.hpp>
 
 #include "cinepilot/core/camera_model.hpp"
+#include "cinepilot/core/config_fields.hpp"
 
 namespace cinepilot::drivers {
 
@@ -88,9 +89,13 @@ ResolvedCameraCalibration resolveCameraCalibration(const CameraCalibration& conf
 /// top-level `camera:` key (its other sections are ignored). Keys: width, height [px]; fx, fy, cx,
 /// cy [px]; distortion: [k1, k2, p1, p2, k3] (4 values: k3 = 0); mount: {xyz: [x, y, z] [m],
 /// rpy_deg: [roll, pitch, yaw] [deg]}. Empty text or a null section gives `base`.
-/// @throws std::invalid_argument "camera config: 'camera.<key>' ..." for an unknown key, a
-///         value of the wrong type, a non-finite number, malformed YAML, or a result that fails
+/// @throws std::invalid_argument "camera.<key> = <value>: must be <rule>" (or "camera.<key>:
+///         unknown key (known: ...)") for an unknown key, a value of the wrong type, a
+///         non-finite or out-of-range number, malformed YAML, or a result that fails
 ///         validate().
+/// Every key of the `camera:` section with unit, range and meaning (docs/config.md).
+const config::Fields<CameraCalibration>& cameraCalibrationFields();
+
 CameraCalibration cameraCalibrationFromYaml(const std::string& camera_section_yaml,
                                             const CameraCalibration& base = {});
 

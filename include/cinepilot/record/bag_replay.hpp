@@ -31,6 +31,7 @@
 
 #include "cinepilot/control/flight_interface.hpp"
 #include "cinepilot/core/camera_model.hpp"
+#include "cinepilot/core/config_fields.hpp"
 #include "cinepilot/core/frames.hpp"
 #include "cinepilot/msg/camera_image.hpp"
 #include "cinepilot/msg/lidar_scan.hpp"
@@ -105,6 +106,9 @@ struct ReplayConfig {
   bool require_lidar = true;   ///< missing LiDAR stream: BagError (false: no scan source)
   bool require_camera = true;  ///< missing camera stream: BagError (false: no frame source)
 };
+
+/// Every key of the `replay:` section with its meaning (docs/config.md).
+const config::Fields<ReplayConfig>& replayConfigFields();
 
 /// Reads a `replay:` section. `yaml_text` is either a whole config whose root has a
 /// `replay:` map, or the section's map itself. Keys are ReplayConfig's field names

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "cinepilot/control/trajectory_follower.hpp"
+#include "cinepilot/core/config_fields.hpp"
 #include "cinepilot/mapping/mapping_config.hpp"
 #include "cinepilot/planning/trajectory_planner.hpp"
 #include "cinepilot/vision/actor_localizer.hpp"
@@ -31,9 +32,16 @@ struct RuntimeConfig {
   /// watchdog is withheld. Below the unit's WatchdogSec (5 s). [0.5, 60].
   double stage_stuck_after_s = 3.0;
 
-  /// Empty when valid, else "runtime.<key> = <value>: <rule>".
+  /// Empty when valid, else "runtime.<key> = <value>: must be <rule>" (the ranges of
+  /// runtimeConfigFields()).
   std::optional<std::string> validate() const;
 };
+
+/// Every key of the `runtime:` section with unit, range and meaning (docs/config.md).
+const config::Fields<RuntimeConfig>& runtimeConfigFields();
+/// The keys of the `control:` section (a subset of TrajectoryFollower::Config; the guard's
+/// map resolution, radius and latency follow from the run).
+const config::Fields<control::TrajectoryFollower::Config>& controlConfigFields();
 
 /// The planner as the flight program runs it: the library defaults plus an obstacle inflation
 /// of 1.2 m (drone radius 0.35 m + half the diagonal of a 1 m voxel, the online map's
@@ -59,6 +67,12 @@ struct AppConfig {
   std::string camera_yaml, dji_yaml, replay_yaml;
   std::string source = "<defaults>";  ///< file it came from
 };
+
+/// Every section's field checks, then the rules between sections that a run needs: the
+/// distance map's truncation covers the planner's obstacle band and the stopping guard's
+/// reach; the map is published more often than it goes stale.
+/// @return empty when usable, else a one-line message naming the key(s).
+std::optional<std::string> checkAppConfig(const AppConfig& config);
 
 /// Parses a whole config document (sections mapping, planner, vision, control, runtime; all
 /// optional). @throws std::invalid_argument naming the section and key on any error.
