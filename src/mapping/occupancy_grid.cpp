@@ -4,6 +4,7 @@
 #include <array>
 #include <limits>
 #include <stdexcept>
+#include <type_traits>
 
 namespace cinepilot::mapping {
 
@@ -14,7 +15,8 @@ std::size_t GridSpec::numVoxels() const {
 }
 
 std::string GridSpec::validate() const {
-  if (!std::isfinite(resolution) || resolution <= 0) return "grid.resolution must be finite and > 0";
+  if (!std::isfinite(resolution) || resolution <= 0)
+    return "grid.resolution must be finite and > 0";
   if (!origin.allFinite()) return "grid.origin must be finite";
   if (size.x() < 1 || size.x() > 2047) return "grid.size[0] (x) must be in [1, 2047]";
   if (size.y() < 1 || size.y() > 2047) return "grid.size[1] (y) must be in [1, 2047]";
@@ -80,7 +82,8 @@ OccupancyGrid::OccupancyGrid(const GridSpec& spec, const Config& config)
   y_off_.resize(ny);
   z_off_.resize(nz);
   for (std::size_t i = 0; i < nx; ++i) x_off_[i] = std::uint32_t((i >> 3) * 512 + (i & 7));
-  for (std::size_t j = 0; j < ny; ++j) y_off_[j] = std::uint32_t((j >> 3) * 512 * bx + ((j & 7) << 3));
+  for (std::size_t j = 0; j < ny; ++j)
+    y_off_[j] = std::uint32_t((j >> 3) * 512 * bx + ((j & 7) << 3));
   for (std::size_t k = 0; k < nz; ++k) {
     z_off_[k] = std::uint32_t((k >> 3) * 512 * bx * by + ((k & 7) << 6));
   }
@@ -128,15 +131,18 @@ void OccupancyGrid::appendUnknownNeighbours(std::size_t /*index*/, int i, int j,
   const std::size_t yz = y_off_[std::size_t(j)] + z_off_[std::size_t(k)];
   const std::size_t xz = x_off_[std::size_t(i)] + z_off_[std::size_t(k)];
   const std::size_t xy = x_off_[std::size_t(i)] + y_off_[std::size_t(j)];
-  if (i > 0 && unknown(yz + x_off_[std::size_t(i - 1)])) changes.became_border.emplace_back(i - 1, j, k);
+  if (i > 0 && unknown(yz + x_off_[std::size_t(i - 1)]))
+    changes.became_border.emplace_back(i - 1, j, k);
   if (i + 1 < spec_.size.x() && unknown(yz + x_off_[std::size_t(i + 1)])) {
     changes.became_border.emplace_back(i + 1, j, k);
   }
-  if (j > 0 && unknown(xz + y_off_[std::size_t(j - 1)])) changes.became_border.emplace_back(i, j - 1, k);
+  if (j > 0 && unknown(xz + y_off_[std::size_t(j - 1)]))
+    changes.became_border.emplace_back(i, j - 1, k);
   if (j + 1 < spec_.size.y() && unknown(xz + y_off_[std::size_t(j + 1)])) {
     changes.became_border.emplace_back(i, j + 1, k);
   }
-  if (k > 0 && unknown(xy + z_off_[std::size_t(k - 1)])) changes.became_border.emplace_back(i, j, k - 1);
+  if (k > 0 && unknown(xy + z_off_[std::size_t(k - 1)]))
+    changes.became_border.emplace_back(i, j, k - 1);
   if (k + 1 < spec_.size.z() && unknown(xy + z_off_[std::size_t(k + 1)])) {
     changes.became_border.emplace_back(i, j, k + 1);
   }
@@ -202,6 +208,9 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
   const double res = spec_.resolution;
   const Eigen::Vector3d lo = spec_.origin;
   const Eigen::Vector3d hi = spec_.maxCorner();
+  // One division per axis and ray; the slab test, the first crossings and the steps below
+  // multiply by the reciprocal (divisions were a tenth of a scan's cost).
+  const Eigen::Vector3d inv_d(1.0 / d.x(), 1.0 / d.y(), 1.0 / d.z());
 
   // Clip the parametric segment sensor + t d, t in [0, 1], to the grid box (slab method).
   double t0 = 0, t1 = 1;
@@ -213,8 +222,8 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
       }
       continue;
     }
-    double ta = (lo[a] - sensor[a]) / d[a];
-    double tb = (hi[a] - sensor[a]) / d[a];
+    double ta = (lo[a] - sensor[a]) * inv_d[a];
+    double tb = (hi[a] - sensor[a]) * inv_d[a];
     if (ta > tb) std::swap(ta, tb);
     t0 = std::max(t0, ta);
     t1 = std::min(t1, tb);
@@ -235,9 +244,13 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
   };
   const std::optional<Eigen::Vector3i> end_voxel = spec_.voxelAt(point);
   const bool endpoint_inside = end_voxel.has_value();
-  const Eigen::Vector3i v0 = t0 <= 0 && spec_.contains(spec_.voxelAtUnchecked(sensor))
-                                 ? spec_.voxelAtUnchecked(sensor)
-                                 : clampedVoxel(sensor + t0 * d);
+  Eigen::Vector3i v0;
+  if (t0 <= 0) {
+    const Eigen::Vector3i s_voxel = spec_.voxelAtUnchecked(sensor);
+    v0 = spec_.contains(s_voxel) ? s_voxel : clampedVoxel(sensor + t0 * d);
+  } else {
+    v0 = clampedVoxel(sensor + t0 * d);
+  }
   Eigen::Vector3i v1 = endpoint_inside ? *end_voxel : clampedVoxel(sensor + t1 * d);
 
   // Amanatides-Woo. The number of steps is fixed up front (the L1 distance between the first
@@ -249,13 +262,13 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
     if (d[a] > 0) {
       step[a] = 1;
       v1[a] = std::max(v1[a], v0[a]);
-      t_max[a] = (lo[a] + (v0[a] + 1) * res - sensor[a]) / d[a];
-      t_delta[a] = res / d[a];
+      t_max[a] = (lo[a] + (v0[a] + 1) * res - sensor[a]) * inv_d[a];
+      t_delta[a] = res * inv_d[a];
     } else if (d[a] < 0) {
       step[a] = -1;
       v1[a] = std::min(v1[a], v0[a]);
-      t_max[a] = (lo[a] + v0[a] * res - sensor[a]) / d[a];
-      t_delta[a] = -res / d[a];
+      t_max[a] = (lo[a] + v0[a] * res - sensor[a]) * inv_d[a];
+      t_delta[a] = -res * inv_d[a];
     } else {
       v1[a] = v0[a];
       t_max[a] = std::numeric_limits<double>::infinity();
@@ -283,37 +296,58 @@ void OccupancyGrid::integrateRay(const Eigen::Vector3d& sensor, const Eigen::Vec
   const std::uint8_t l_free = config_.l_free;
   const std::uint64_t* const protect = protected_;
   std::uint8_t* const raw = values_.data();
-  for (int s = 0; s < n_steps; ++s) {
-    const std::uint8_t v = std::uint8_t(raw[index] ^ enc);  // stored bytes are value ^ initial
-    if (protect != nullptr && ((protect[index >> 6] >> (index & 63)) & 1u) != 0) {
-      // A hit of this scan lies in this voxel: the hit takes precedence (hit_priority_in_scan).
-    } else if (v <= free_threshold) {
-      // Free stays free under a free update (the common case): nothing to report.
-      raw[index] = std::uint8_t((v > l_free ? std::uint8_t(v - l_free) : std::uint8_t(0)) ^ enc);
-    } else {
-      updateVoxel(index, i, j, k, false, changes);
+  const auto isProtected = [protect](std::size_t idx) {
+    return protect != nullptr && ((protect[idx >> 6] >> (idx & 63)) & 1u) != 0;
+  };
+  // The walk, instantiated twice: with deferred hits the protected voxels hold a stand-in
+  // Occupied value, so the free-space branch (nearly every step) needs no protection test.
+  const auto walk = [&](auto deferred) {
+    for (int s = 0; s < n_steps; ++s) {
+      const std::uint8_t v = std::uint8_t(raw[index] ^ enc);  // stored bytes are value ^ initial
+      if (v <= free_threshold) {
+        if (decltype(deferred)::value || !isProtected(index)) {
+          // Free stays free under a free update (the common case): nothing to report.
+          raw[index] =
+              std::uint8_t((v > l_free ? std::uint8_t(v - l_free) : std::uint8_t(0)) ^ enc);
+        }
+      } else if (!isProtected(index)) {
+        // (A protected voxel holds a hit of this scan: the hit takes precedence.)
+        updateVoxel(index, i, j, k, false, changes);
+      }
+      // Branches, not conditional moves: along one ray the axis pattern is regular enough for
+      // the predictor, and a branch-free step (measured) was slower: its compare/select chain
+      // is loop-carried.
+      if (tx <= ty && tx <= tz) {
+        tx = --rx == 0 ? kInf : tx + dtx;
+        index = index - xo[i] + xo[i + sx];
+        i += sx;
+      } else if (ty <= tz) {
+        ty = --ry == 0 ? kInf : ty + dty;
+        index = index - yo[j] + yo[j + sy];
+        j += sy;
+      } else {
+        tz = --rz == 0 ? kInf : tz + dtz;
+        index = index - zo[k] + zo[k + sz];
+        k += sz;
+      }
     }
-    // Branches, not conditional moves: along one ray the axis pattern is regular enough for
-    // the predictor, and a branch-free step (measured) was slower: its compare/select chain
-    // is loop-carried.
-    if (tx <= ty && tx <= tz) {
-      tx = --rx == 0 ? kInf : tx + dtx;
-      index = index - xo[i] + xo[i + sx];
-      i += sx;
-    } else if (ty <= tz) {
-      ty = --ry == 0 ? kInf : ty + dty;
-      index = index - yo[j] + yo[j + sy];
-      j += sy;
-    } else {
-      tz = --rz == 0 ? kInf : tz + dtz;
-      index = index - zo[k] + zo[k + sz];
-      k += sz;
-    }
-  }
-  // Last voxel: the endpoint (hit: occupied update; miss: untouched) or the exit voxel.
-  if (endpoint_inside) {
-    if (is_hit) updateVoxel(index, i, j, k, true, changes);
+  };
+  if (defer_hits_) {
+    walk(std::true_type{});
   } else {
+    walk(std::false_type{});
+  }
+  // Last voxel: the endpoint (hit: occupied update; miss: untouched) or the exit voxel, which
+  // a hit of this scan also protects.
+  if (endpoint_inside) {
+    if (is_hit) {
+      if (defer_hits_ && isProtected(index)) {
+        deferred_hits_.push_back({index, i, j, k});
+      } else {
+        updateVoxel(index, i, j, k, true, changes);
+      }
+    }
+  } else if (!isProtected(index)) {
     updateVoxel(index, i, j, k, false, changes);
   }
 }
@@ -338,10 +372,31 @@ void OccupancyGrid::integratePoints(std::size_t n, const PointAt& point_at,
       }
     }
     protected_ = scan_hit_mark_.data();
+    // The stand-in needs no neighbour reads of protected voxels: with
+    // report_unknown_neighbours the grid reads neighbour states mid-scan, so it tests marks.
+    defer_hits_ = !changes.report_unknown_neighbours;
+    if (defer_hits_) {
+      scan_hit_saved_.resize(scan_hit_list_.size());
+      const std::uint8_t stand_in = std::uint8_t(0xFF ^ config_.initial_value);  // value 255
+      for (std::size_t h = 0; h < scan_hit_list_.size(); ++h) {
+        scan_hit_saved_[h] = values_[scan_hit_list_[h]];
+        values_[scan_hit_list_[h]] = stand_in;
+      }
+    }
   }
   for (std::size_t r = 0; r < n; ++r) {
     const auto [sensor, p_W] = point_at(r);
     integrateRay(sensor, p_W, isHit(r), changes);
+  }
+  if (defer_hits_) {
+    for (std::size_t h = 0; h < scan_hit_list_.size(); ++h) {
+      values_[scan_hit_list_[h]] = scan_hit_saved_[h];
+    }
+    for (const DeferredHit& hit : deferred_hits_) {
+      updateVoxel(hit.index, hit.i, hit.j, hit.k, true, changes);
+    }
+    deferred_hits_.clear();
+    defer_hits_ = false;
   }
   protected_ = nullptr;
   for (const std::size_t idx : scan_hit_list_) scan_hit_mark_[idx >> 6] = 0;

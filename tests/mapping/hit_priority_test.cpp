@@ -2,6 +2,11 @@
 // that pass through the rest of that voxel.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <tuple>
+#include <vector>
+
 #include "cinepilot/mapping/occupancy_grid.hpp"
 #include "cinepilot/msg/lidar_scan.hpp"
 
@@ -69,6 +74,69 @@ TEST(HitPriority, LaterScansStillClearAMovedObstacle) {
   through.is_hit.push_back(1);
   for (int k = 0; k < 4; ++k) grid.integrateScan(through, sensorPose(), changes);
   EXPECT_EQ(grid.state({8, 5, 5}), VoxelState::Free);
+}
+
+// A ray that leaves the grid ends its walk in the boundary voxel it exits through; when that
+// voxel holds a hit of the same scan, the hit still takes precedence.
+TEST(HitPriority, TheExitVoxelOfARayLeavingTheGridIsProtectedToo) {
+  LidarScan scan;
+  scan.points_L.emplace_back(15.0f, 0.0f, 0.0f);  // hit at x = 15.5: the last voxel (15, 5, 5)
+  scan.is_hit.push_back(1);
+  scan.points_L.emplace_back(20.0f, 0.2f, 0.0f);  // leaves the grid through (15, 5, 5)
+  scan.is_hit.push_back(0);
+  for (const bool neighbour_lists : {false, true}) {
+    OccupancyGrid g(smallSpec());
+    VoxelChanges changes;
+    changes.report_unknown_neighbours = neighbour_lists;
+    g.integrateScan(scan, sensorPose(), changes);
+    EXPECT_EQ(g.value({15, 5, 5}), 127 + 60) << "neighbour lists " << neighbour_lists;
+    EXPECT_EQ(g.state({14, 5, 5}), VoxelState::Free);
+  }
+}
+
+// The grid has two implementations of hit priority (a stand-in value with deferred hits when
+// it need not read neighbours, a per-step mark test when it must): both must give the same
+// grid and the same change sets on scans where many rays share hit voxels, end inside hit
+// voxels of other rays, and leave the grid.
+TEST(HitPriority, BothImplementationsGiveTheSameGridAndChanges) {
+  GridSpec spec = smallSpec();
+  spec.size = Eigen::Vector3i(24, 24, 12);
+  std::uint32_t seed = 12345;
+  const auto uniform = [&seed](float lo, float hi) {
+    seed = seed * 1664525u + 1013904223u;
+    return lo + (hi - lo) * float(seed >> 8) / float(1u << 24);
+  };
+  OccupancyGrid a(spec), b(spec);
+  const auto sorted = [](std::vector<Eigen::Vector3i> v) {
+    std::sort(v.begin(), v.end(), [](const Eigen::Vector3i& p, const Eigen::Vector3i& q) {
+      return std::tie(p.x(), p.y(), p.z()) < std::tie(q.x(), q.y(), q.z());
+    });
+    return v;
+  };
+  for (int scan_no = 0; scan_no < 12; ++scan_no) {
+    LidarScan scan;
+    for (int r = 0; r < 400; ++r) {
+      // Rays towards a few "trunks" (many hits per voxel) and some long rays out of the grid.
+      const float range = r % 7 == 0 ? 40.0f : uniform(3.0f, 14.0f);
+      const float az = r % 3 == 0 ? uniform(-0.2f, 0.2f) : uniform(-3.1f, 3.1f);
+      const float el = uniform(-0.5f, 0.5f);
+      scan.points_L.emplace_back(range * std::cos(el) * std::cos(az),
+                                 range * std::cos(el) * std::sin(az), range * std::sin(el));
+      scan.is_hit.push_back(r % 7 == 0 ? 0 : 1);
+    }
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation() = Eigen::Vector3d(12.3 + 0.4 * scan_no, 12.1, 6.2);
+    VoxelChanges ca, cb;
+    ca.report_unknown_neighbours = false;  // stand-in path
+    cb.report_unknown_neighbours = true;   // per-step test path
+    a.integrateScan(scan, T, ca);
+    b.integrateScan(scan, T, cb);
+    ASSERT_EQ(a.values(), b.values()) << "scan " << scan_no;
+    EXPECT_EQ(sorted(ca.became_free), sorted(cb.became_free));
+    EXPECT_EQ(sorted(ca.stopped_border), sorted(cb.stopped_border));
+    EXPECT_EQ(sorted(ca.left_free), sorted(cb.left_free));
+    EXPECT_EQ(ca.voxels_traversed, cb.voxels_traversed);
+  }
 }
 
 }  // namespace

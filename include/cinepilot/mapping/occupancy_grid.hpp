@@ -207,8 +207,7 @@ class OccupancyGrid {
   /// hits. A non-finite pose skips the whole scan (all rays counted as non-finite). With
   /// `Config::hit_priority_in_scan` (default), this scan's hit voxels are not lowered by its
   /// own rays; otherwise the result equals calling `integrateRay` per ray.
-  void integrateScan(const LidarScan& scan, const Eigen::Isometry3d& T_W_L,
-                     VoxelChanges& changes);
+  void integrateScan(const LidarScan& scan, const Eigen::Isometry3d& T_W_L, VoxelChanges& changes);
 
   /// The same for a scan already registered in W (motion-compensated points): ray n runs
   /// from `origins_W[n]` (or `origins_W[0]` when `origins_W` has one element: one sensor
@@ -236,8 +235,8 @@ class OccupancyGrid {
   VoxelState state(const Eigen::Vector3i& voxel) const;
   /// Raw value 0..255; `initial_value` outside the grid.
   std::uint8_t value(const Eigen::Vector3i& voxel) const;
-  /// docs/design.md border voxel: Occupied, or Unknown with at least one Free face neighbour (in the
-  /// grid). False outside the grid.
+  /// docs/design.md border voxel: Occupied, or Unknown with at least one Free face neighbour (in
+  /// the grid). False outside the grid.
   bool isBorder(const Eigen::Vector3i& voxel) const;
 
   /// Convenience queries by GridSpec linear index (`spec().indexUnchecked(voxel)`); they
@@ -308,11 +307,15 @@ class OccupancyGrid {
  private:
   // Stored bytes are value ^ initial_value, so never-written (zero) memory reads as the
   // initial value and need not be committed.
-  std::uint8_t get(std::size_t index) const { return std::uint8_t(values_[index] ^ config_.initial_value); }
-  void put(std::size_t index, std::uint8_t v) { values_[index] = std::uint8_t(v ^ config_.initial_value); }
+  std::uint8_t get(std::size_t index) const {
+    return std::uint8_t(values_[index] ^ config_.initial_value);
+  }
+  void put(std::size_t index, std::uint8_t v) {
+    values_[index] = std::uint8_t(v ^ config_.initial_value);
+  }
   template <class PointAt>
-  void integratePoints(std::size_t n, const PointAt& point_at, const std::vector<std::uint8_t>& is_hit,
-                       VoxelChanges& changes);
+  void integratePoints(std::size_t n, const PointAt& point_at,
+                       const std::vector<std::uint8_t>& is_hit, VoxelChanges& changes);
   void updateVoxel(std::size_t index, int i, int j, int k, bool hit, VoxelChanges& changes);
   void appendUnknownNeighbours(std::size_t index, int i, int j, int k, VoxelChanges& changes);
 
@@ -324,6 +327,18 @@ class OccupancyGrid {
   std::vector<std::uint64_t> scan_hit_mark_;
   std::vector<std::size_t> scan_hit_list_;
   const std::uint64_t* protected_ = nullptr;
+  // Fast path of hit priority (used when the grid does not read neighbours for the change
+  // lists): each protected voxel holds a stand-in Occupied value while the scan's rays run,
+  // so the free-space inner loop needs no protection test (protected voxels take the rare
+  // non-free branch, which tests the mark); the saved values are restored and the hits
+  // applied, in ray order, after the last ray. Same final grid as testing every step.
+  bool defer_hits_ = false;
+  std::vector<std::uint8_t> scan_hit_saved_;  ///< stored bytes, parallel to scan_hit_list_
+  struct DeferredHit {
+    std::size_t index;
+    int i, j, k;
+  };
+  std::vector<DeferredHit> deferred_hits_;
   std::vector<std::uint32_t> x_off_, y_off_, z_off_;  ///< brick layout tables
 };
 
