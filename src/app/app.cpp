@@ -1,4 +1,5 @@
 #include "cinepilot/app/app.hpp"
+#include "cinepilot/app/config_print.hpp"
 
 #include <cmath>
 #include <filesystem>
@@ -11,6 +12,7 @@
 #include "cinepilot/control/dji_vehicle.hpp"
 #include "cinepilot/control/fixed_pose_flight.hpp"
 #include "cinepilot/core/log.hpp"
+#include "cinepilot/drivers/camera_calibration.hpp"
 #include "cinepilot/drivers/vlp16_source.hpp"
 #include "cinepilot/runtime/systemd_notify.hpp"
 #include "cinepilot/sim/simulated_world.hpp"
@@ -154,6 +156,11 @@ void RunOptions::validate() const {
   }
   if (out_dir.empty()) bad("--out must not be empty");
   if (record_lossless && record_path.empty()) bad("--record-lossless needs --record PATH.bag");
+  if (record_images != "auto" && record_images != "raw" && record_images != "png" && record_images != "jpeg")
+    bad("--record-images must be auto, raw, png or jpeg, got '" + record_images + "'");
+  if (record_images != "auto" && record_path.empty()) bad("--record-images needs --record PATH.bag");
+  if (record_lossless && record_images != "auto" && record_images != "png")
+    bad("--record-lossless (png) contradicts --record-images " + record_images);
   for (const std::string& f : faults) {
     const runtime::Fault fault = runtime::parseFault(f);  // throws with the reason
     if (fault.type == runtime::FaultType::kActorHidden && !simulated()) {
@@ -184,6 +191,9 @@ void prepareOutputDir(const std::string& dir) {
 RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& config,
                         const runtime::ProgressFn& progress, const std::function<void()>& on_ready) {
   options.validate();
+  // Config built in code is held to the same field ranges and cross-section rules as a file.
+  if (auto e = runtime::checkAppConfig(config)) bad(*e);
+  checkAdapterSections(config);
   if (!options.frames_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(options.frames_dir, ec);
@@ -208,6 +218,7 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
 
   // ---- sources and vehicle ----------------------------------------------------------------
   sim::Scenario scenario;
+  std::vector<runtime::Fault> scenario_faults;  // the scenario's `faults:` (simulation)
   if (ctx.simulated) {
     scenario = options.scenario_path.empty() ? sim::defaultScenario()
                                              : sim::loadScenario(options.scenario_path);
@@ -234,6 +245,13 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
       if (!inGrid(Eigen::Vector3d(q.x(), q.y(), g.origin.z() + 0.5 * (gmax.z() - g.origin.z())))) {
         bad("the actor's path leaves the map (mapping.grid) at (" + std::to_string(q.x()) + ", " +
             std::to_string(q.y()) + ")");
+      }
+    }
+    for (std::size_t i = 0; i < scenario.faults.size(); ++i) {
+      try {
+        scenario_faults.push_back(runtime::parseFault(scenario.faults[i]));
+      } catch (const std::invalid_argument& e) {
+        bad(scenario.source + ": faults[" + std::to_string(i) + "]: " + e.what());
       }
     }
     sim::SimulatedWorld::Options wopt;
@@ -297,6 +315,13 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
     ecfg.camera_period_s = 1.0 / options.camera_fps;
   }
   ctx.flight_name = p.flight->name();
+  // A map published less often than the run lasts is never published: nothing could be planned.
+  if (std::isfinite(duration) && !options.ground_truth_map && !options.hover &&
+      rt.map_publish_period_s >= duration) {
+    bad("runtime.map_publish_period_s = " + config::formatValue(rt.map_publish_period_s) +
+        ": must be below the run's duration (" + config::formatValue(duration) +
+        " s), else no map is published");
+  }
 
   // ---- stages ---------------------------------------------------------------------------------
   runtime::MappingStage::Config mcfg;
@@ -349,6 +374,12 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
       std::unique_ptr<vision::Detector> d = vision::makeDetector(config.vision.detector, &error);
       if (!d) throw std::runtime_error("--detector dnn: " + error);
       if (!error.empty()) log::warn("detector: {}", error);
+      if (ctx.simulated && p.world && !p.world->cameraSimulator().rendersPhotos(scenario.actor.kind)) {
+        log::warn("--detector dnn will not work well: the simulator draws its procedural actor ({}), which the "
+                  "network recognises in few frames; run `bash tools/setup.sh` for the photo cut-outs",
+                  p.world->cameraSimulator().photoStatus().empty() ? "no cut-out of this actor kind"
+                                                                   : p.world->cameraSimulator().photoStatus());
+      }
       detector = std::move(d);
     }
     ctx.detector_name = detector->name();
@@ -412,11 +443,26 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
   ecfg.stop_requested = options.stop_requested;
   ecfg.progress = progress;
   for (const std::string& f : options.faults) ecfg.faults.push_back(runtime::parseFault(f));
+  ecfg.faults.insert(ecfg.faults.end(), scenario_faults.begin(), scenario_faults.end());
 
   if (!options.record_path.empty()) {
     record::RecorderConfig rc;
     rc.T_B_L = config.mapping.T_B_L();
-    rc.lossless_images = options.record_lossless;
+    // Lock-step: lossless raw frames (the tracker runs on the pixels: a JPEG round trip
+    // changes them and the replay then drifts from the run) at the lowest writer cost. Real
+    // time: JPEG, a flight's bandwidth (a real-time run is not reproducible bit for bit anyway).
+    const std::string images = options.record_lossless     ? "png"
+                               : options.record_images == "auto" ? (options.realtime ? "jpeg" : "raw")
+                                                                 : options.record_images;
+    rc.image_format = images == "png"    ? record::ImageFormat::kPng
+                      : images == "jpeg" ? record::ImageFormat::kJpeg
+                                         : record::ImageFormat::kRaw;
+    // A real camera: its mount from the `camera:` section (the simulator's is the default).
+    std::optional<drivers::CameraCalibration> real_camera;
+    if (!p.world && !p.replay) {
+      real_camera = drivers::cameraCalibrationFromYaml(config.camera_yaml);
+      rc.T_G_C = real_camera->T_G_C();
+    }
     // Lock-step runs are recorded completely (the run waits for the writer); in real time a
     // full queue drops and counts, and the count is in the report.
     rc.block_when_full = !options.realtime;
@@ -438,6 +484,13 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
       });
     } else if (p.replay && p.replay->cameraModel()) {
       p.recorder->setCameraModel(*p.replay->cameraModel());
+    } else if (real_camera) {
+      // camera_info for the frames as captured (distorted): the `camera:` calibration, or the
+      // 80-degree pinhole at the stream's size, exactly what the vision stage resolves.
+      p.recorder->setCameraModelProvider([cal = *real_camera](int width, int height) {
+        return std::optional<CameraModel>(
+            drivers::resolveCameraCalibration(cal, width, height).calibration.distortedModel());
+      });
     }
     // A VLP-16 source also records its raw packets, so the decoder can be re-run on the bag.
     if (auto* vlp = dynamic_cast<drivers::Vlp16ScanSource*>(p.lidar)) {

@@ -10,6 +10,7 @@
 #include <CLI/CLI.hpp>
 
 #include "cinepilot/app/app.hpp"
+#include "cinepilot/app/config_print.hpp"
 #include "cinepilot/core/log.hpp"
 #include "cinepilot/runtime/systemd_notify.hpp"
 
@@ -79,8 +80,11 @@ int main(int argc, char** argv) {
   cli.add_option("--record", opt.record_path,
                  "record the flight as a ROS 1 bag (inputs, outputs, TF; truth in simulation; "
                  "docs/recording.md)");
-  cli.add_flag("--record-lossless", opt.record_lossless,
-               "PNG frames in the recording, so a lock-step replay reproduces the run bit for bit");
+  cli.add_option("--record-images", opt.record_images,
+                 "camera frames in the recording: auto (raw in lock-step: a replay reproduces the "
+                 "run bit for bit; jpeg in real time) | raw | png | jpeg (lossy, 20x smaller)")
+      ->capture_default_str();
+  cli.add_flag("--record-lossless", opt.record_lossless, "the same as --record-images png");
   cli.add_option("--replay", opt.replay_path,
                  "replay a bag as the LiDAR, camera and vehicle (config section replay: maps "
                  "other topic names and types)")
@@ -99,6 +103,12 @@ int main(int argc, char** argv) {
                  "save annotated camera frames (true box green, tracked box orange) here");
   cli.add_option("--save-frames-every", opt.frames_every, "save every k-th camera frame")
       ->capture_default_str();
+  bool print_config = false, print_config_markdown = false;
+  cli.add_flag("--print-config", print_config,
+               "print the effective configuration (--config, --scenario) with units and ranges, "
+               "then exit");
+  cli.add_flag("--print-config-markdown", print_config_markdown,
+               "print the reference of every config and scenario key (docs/config.md), then exit");
 
   try {
     cli.parse(argc, argv);
@@ -120,6 +130,17 @@ int main(int argc, char** argv) {
   try {
     runtime::AppConfig config;
     if (!config_path.empty()) config = runtime::loadAppConfig(config_path);
+    if (print_config_markdown) {
+      std::fputs(app::configReferenceMarkdown().c_str(), stdout);
+      return 0;
+    }
+    if (print_config) {
+      const sim::Scenario scenario = opt.scenario_path.empty()
+                                         ? sim::defaultScenario()
+                                         : sim::loadScenario(opt.scenario_path);
+      std::fputs(app::effectiveConfigYaml(config, &scenario).c_str(), stdout);
+      return 0;
+    }
     runtime::ProgressFn progress;
     if (!opt.quiet) {
       progress = [](double t, double total, std::size_t plans, double cost, double rtf) {

@@ -2,7 +2,7 @@
 
 #include <cmath>
 #include <fstream>
-#include <set>
+#include <initializer_list>
 #include <sstream>
 #include <stdexcept>
 
@@ -17,336 +17,367 @@ constexpr double kDeg = M_PI / 180.0;
   throw std::invalid_argument(key + ": " + what);
 }
 
-std::string fmt(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
-
-/// A mapping node with its key path; remembers which keys were read so that `finish()` can
-/// reject the rest as unknown.
-class Section {
- public:
-  Section(const YAML::Node& node, std::string path) : node_(node), path_(std::move(path)) {
-    if (!node_.IsMap()) fail(path_.empty() ? "<root>" : path_, "must be a mapping");
-  }
-
-  std::string key(const std::string& name) const { return path_.empty() ? name : path_ + "." + name; }
-
-  bool has(const std::string& name) {
-    allowed_.insert(name);
-    return static_cast<bool>(constNode()[name]);
-  }
-
-  YAML::Node get(const std::string& name) {
-    allowed_.insert(name);
-    return constNode()[name];
-  }
-
-  double number(const std::string& name, double fallback) {
-    return has(name) ? toNumber(get(name), key(name)) : fallback;
-  }
-  double requiredNumber(const std::string& name) {
-    if (!has(name)) fail(key(name), "required key is missing");
-    return toNumber(get(name), key(name));
-  }
-  int integer(const std::string& name, int fallback) {
-    return has(name) ? toInt(get(name), key(name)) : fallback;
-  }
-  std::string string(const std::string& name, const std::string& fallback) {
-    if (!has(name)) return fallback;
-    const YAML::Node n = get(name);
-    if (!n.IsScalar()) fail(key(name), "must be a string");
-    return n.Scalar();
-  }
-
-  /// Rejects keys nobody asked about.
-  void finish() const {
-    for (const auto& kv : node_) {
-      const std::string k = kv.first.Scalar();
-      if (!allowed_.count(k)) {
-        std::string valid;
-        for (const auto& a : allowed_) valid += (valid.empty() ? "" : ", ") + a;
-        fail(key(k), "unknown key (valid here: " + valid + ")");
-      }
-    }
-  }
-
-  static double toNumber(const YAML::Node& n, const std::string& key) {
-    if (!n.IsScalar()) fail(key, "must be a number");
-    double v;
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(key, "must be a number, got '" + n.Scalar() + "'");
-    }
-    if (!std::isfinite(v)) fail(key, "must be finite");
-    return v;
-  }
-  static int toInt(const YAML::Node& n, const std::string& key) {
-    const double v = toNumber(n, key);
-    if (v != std::floor(v) || std::abs(v) > 2e9) fail(key, "must be an integer");
-    return static_cast<int>(v);
-  }
-
-  const std::string& path() const { return path_; }
-
- private:
-  // Const lookups never insert keys into the node.
-  const YAML::Node& constNode() const { return node_; }
-
-  YAML::Node node_;
-  std::string path_;
-  std::set<std::string> allowed_;
+// Every explicit obstacle's possible keys; the field list of its `type` says which apply.
+struct ObstacleDraft {
+  std::string type;
+  Eigen::Vector3d min = Eigen::Vector3d::Zero(), max = Eigen::Vector3d::Zero();
+  Eigen::Vector2d center2 = Eigen::Vector2d::Zero();
+  Eigen::Vector3d center3 = Eigen::Vector3d::Zero();
+  Eigen::Vector3d from = Eigen::Vector3d::Zero(), to = Eigen::Vector3d::Zero();
+  double radius = 0, height = 0, base = 0;
 };
 
-template <int N>
-Eigen::Matrix<double, N, 1> vec(const YAML::Node& n, const std::string& key) {
-  if (!n.IsSequence() || static_cast<int>(n.size()) != N)
-    fail(key, "must be a list of " + std::to_string(N) + " numbers");
-  Eigen::Matrix<double, N, 1> v;
-  for (int i = 0; i < N; ++i) v(i) = Section::toNumber(n[i], key + "[" + std::to_string(i) + "]");
-  return v;
+const config::Range kCoord = config::closed(-1e6, 1e6);
+
+const config::Fields<ObstacleDraft>& obstacleFields(const std::string& type) {
+  using config::closed;
+  using config::leftOpen;
+  using O = ObstacleDraft;
+  const auto make = [](const std::string& t) {
+    config::Fields<ObstacleDraft> f;
+    f.external("type", "box, cylinder, sphere or wire");
+    if (t == "box") {
+      f.vector(
+           "min", [](O & o) -> auto& { return o.min; }, 3, "m", kCoord, "min corner (required)")
+          .vector(
+              "max", [](O & o) -> auto& { return o.max; }, 3, "m", kCoord,
+              "max corner, above min on every axis (required)");
+    } else if (t == "cylinder") {
+      f.vector(
+           "center", [](O & o) -> auto& { return o.center2; }, 2, "m", kCoord,
+           "axis position x, y (required)")
+          .number(
+              "radius", [](O & o) -> auto& { return o.radius; }, "m", leftOpen(0, 1000),
+              "(required)")
+          .number(
+              "height", [](O & o) -> auto& { return o.height; }, "m", leftOpen(0, 1e4),
+              "(required)")
+          .number(
+              "base", [](O & o) -> auto& { return o.base; }, "m", closed(-1e4, 1e4),
+              "height of the bottom above z = 0");
+    } else if (t == "sphere") {
+      f.vector(
+           "center", [](O & o) -> auto& { return o.center3; }, 3, "m", kCoord, "(required)")
+          .number(
+              "radius", [](O & o) -> auto& { return o.radius; }, "m", leftOpen(0, 1000),
+              "(required)");
+    } else {
+      f.vector(
+           "from", [](O & o) -> auto& { return o.from; }, 3, "m", kCoord, "(required)")
+          .vector(
+              "to", [](O & o) -> auto& { return o.to; }, 3, "m", kCoord,
+              "(required, differs from from)")
+          .number(
+              "radius", [](O & o) -> auto& { return o.radius; }, "m", leftOpen(0, 1000),
+              "(required)");
+    }
+    return f;
+  };
+  static const config::Fields<ObstacleDraft> box = make("box"), cylinder = make("cylinder"),
+                                             sphere = make("sphere"), wire = make("wire");
+  if (type == "box") return box;
+  if (type == "cylinder") return cylinder;
+  if (type == "sphere") return sphere;
+  return wire;
 }
 
-void requirePositive(double v, const std::string& key) {
-  if (!(v > 0)) fail(key, "must be > 0, got " + fmt(v));
-}
-void requireRange(double v, double lo, double hi, const std::string& key) {
-  if (!(v >= lo && v <= hi)) fail(key, "must be in [" + fmt(lo) + ", " + fmt(hi) + "], got " + fmt(v));
-}
-
-Eigen::Vector2d positiveRange(const YAML::Node& n, const std::string& key) {
-  const Eigen::Vector2d r = vec<2>(n, key);
-  if (!(r(0) > 0)) fail(key + "[0]", "must be > 0, got " + fmt(r(0)));
-  if (!(r(1) >= r(0))) fail(key, "must be [min, max] with min <= max");
-  return r;
+void requireKeys(const YAML::Node& node, const std::string& path,
+                 std::initializer_list<const char*> keys) {
+  for (const char* k : keys)
+    if (!node[k]) fail(path + "." + k, "required key is missing");
 }
 
 ObstacleSpec parseObstacle(const YAML::Node& node, const std::string& path) {
-  Section s(node, path);
-  const std::string type = s.string("type", "");
-  if (type.empty()) fail(s.key("type"), "required key is missing (box, cylinder, sphere, wire)");
+  if (!node.IsMap()) fail(path, "must be a map with a type (box, cylinder, sphere, wire)");
+  const YAML::Node t = node["type"];
+  if (!t) fail(path + ".type", "required key is missing (box, cylinder, sphere, wire)");
+  const std::string type = t.IsScalar() ? t.Scalar() : "";
+  if (type != "box" && type != "cylinder" && type != "sphere" && type != "wire")
+    fail(path + ".type",
+         "unknown obstacle type '" + type + "' (valid: box, cylinder, sphere, wire)");
+  ObstacleDraft d;
+  obstacleFields(type).read(node, path, d);
   ObstacleSpec o;
   if (type == "box") {
-    if (!s.has("min")) fail(s.key("min"), "required key is missing");
-    if (!s.has("max")) fail(s.key("max"), "required key is missing");
-    Box b;
-    b.min = vec<3>(s.get("min"), s.key("min"));
-    b.max = vec<3>(s.get("max"), s.key("max"));
+    requireKeys(node, path, {"min", "max"});
     for (int i = 0; i < 3; ++i)
-      if (!(b.max(i) > b.min(i))) fail(s.key("max"), "must exceed min on every axis");
+      if (!(d.max(i) > d.min(i))) fail(path + ".max", "must exceed min on every axis");
     o.kind = ObstacleKind::kBox;
-    o.shape = b;
+    o.shape = Box{d.min, d.max};
   } else if (type == "cylinder") {
-    if (!s.has("center")) fail(s.key("center"), "required key is missing");
+    requireKeys(node, path, {"center", "radius", "height"});
     Cylinder c;
-    c.center = vec<2>(s.get("center"), s.key("center"));
-    c.radius_m = s.requiredNumber("radius");
-    requirePositive(c.radius_m, s.key("radius"));
-    const double h = s.requiredNumber("height");
-    requirePositive(h, s.key("height"));
-    c.z_min = s.number("base", 0.0);  // optional: height of the bottom above z = 0
-    c.z_max = c.z_min + h;
+    c.center = d.center2;
+    c.radius_m = d.radius;
+    c.z_min = d.base;
+    c.z_max = d.base + d.height;
     o.kind = ObstacleKind::kCylinder;
     o.shape = c;
   } else if (type == "sphere") {
-    if (!s.has("center")) fail(s.key("center"), "required key is missing");
-    Sphere sp;
-    sp.center = vec<3>(s.get("center"), s.key("center"));
-    sp.radius_m = s.requiredNumber("radius");
-    requirePositive(sp.radius_m, s.key("radius"));
+    requireKeys(node, path, {"center", "radius"});
     o.kind = ObstacleKind::kSphere;
-    o.shape = sp;
-  } else if (type == "wire") {
-    if (!s.has("from")) fail(s.key("from"), "required key is missing");
-    if (!s.has("to")) fail(s.key("to"), "required key is missing");
-    Capsule c;
-    c.from = vec<3>(s.get("from"), s.key("from"));
-    c.to = vec<3>(s.get("to"), s.key("to"));
-    if ((c.to - c.from).norm() < 1e-6) fail(s.key("to"), "must differ from 'from'");
-    c.radius_m = s.requiredNumber("radius");
-    requirePositive(c.radius_m, s.key("radius"));
-    o.kind = ObstacleKind::kWire;
-    o.shape = c;
+    o.shape = Sphere{d.center3, d.radius};
   } else {
-    fail(s.key("type"), "unknown obstacle type '" + type + "' (valid: box, cylinder, sphere, wire)");
+    requireKeys(node, path, {"from", "to", "radius"});
+    if ((d.to - d.from).norm() < 1e-6) fail(path + ".to", "must differ from 'from'");
+    o.kind = ObstacleKind::kWire;
+    o.shape = Capsule{d.from, d.to, d.radius};
   }
-  s.finish();
   return o;
 }
 
-WorldSpec parseWorld(const YAML::Node& node) {
-  Section s(node, "world");
-  WorldSpec w;
-  if (s.has("size")) w.size_m = vec<3>(s.get("size"), s.key("size"));
-  for (int i = 0; i < 3; ++i) requirePositive(w.size_m(i), s.key("size") + "[" + std::to_string(i) + "]");
-  if (s.has("origin")) w.origin_m = vec<3>(s.get("origin"), s.key("origin"));
-  if (s.has("seed")) {
-    const double seed = Section::toNumber(s.get("seed"), s.key("seed"));
-    if (seed < 0 || seed != std::floor(seed) || seed > 9.0e15) fail(s.key("seed"), "must be a non-negative integer");
-    w.seed = static_cast<std::uint64_t>(seed);
-  }
-  if (s.has("obstacles")) {
-    const YAML::Node list = s.get("obstacles");
-    if (!list.IsSequence()) fail(s.key("obstacles"), "must be a list");
-    for (std::size_t i = 0; i < list.size(); ++i)
-      w.obstacles.push_back(parseObstacle(list[i], s.key("obstacles") + "[" + std::to_string(i) + "]"));
-  }
-  if (s.has("random_trees")) {
-    Section t(s.get("random_trees"), s.key("random_trees"));
-    RandomTreesSpec r;
-    r.count = t.integer("count", r.count);
-    requireRange(r.count, 0, 100000, t.key("count"));
-    if (t.has("region")) r.region = vec<4>(t.get("region"), t.key("region"));
-    if (!(r.region(2) > r.region(0)) || !(r.region(3) > r.region(1)))
-      fail(t.key("region"), "must be [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax");
-    if (t.has("trunk_radius")) r.trunk_radius_m = positiveRange(t.get("trunk_radius"), t.key("trunk_radius"));
-    if (t.has("height")) r.height_m = positiveRange(t.get("height"), t.key("height"));
-    if (t.has("canopy_radius"))
-      r.canopy_radius_m = positiveRange(t.get("canopy_radius"), t.key("canopy_radius"));
-    r.clearance_m = t.number("clearance", r.clearance_m);
-    requireRange(r.clearance_m, 3.0, 100.0, t.key("clearance"));
-    t.finish();
-    w.random_trees = r;
-  }
-  s.finish();
-  return w;
+// [min, max] with 0 < min <= max.
+void checkSpan(const Eigen::Vector2d& r, const std::string& key) {
+  if (!(r(1) >= r(0))) fail(key, "must be [min, max] with min <= max");
 }
 
-ActorSpec parseActor(const YAML::Node& node) {
-  Section s(node, "actor");
-  ActorSpec a;
-  const std::string kind = s.string("kind", "person");
-  if (kind == "person") a.kind = ActorKind::kPerson;
-  else if (kind == "bicycle") a.kind = ActorKind::kBicycle;
-  else if (kind == "car") a.kind = ActorKind::kCar;
-  else fail(s.key("kind"), "unknown actor kind '" + kind + "' (valid: person, bicycle, car)");
-  a.speed_mps = s.number("speed", a.speed_mps);
-  requireRange(a.speed_mps, 0.01, 40.0, s.key("speed"));
-  if (!s.has("path")) fail(s.key("path"), "required key is missing");
-  const YAML::Node path = s.get("path");
-  if (!path.IsSequence() || path.size() < 2) fail(s.key("path"), "must be a list of at least 2 [x, y] points");
-  for (std::size_t i = 0; i < path.size(); ++i) {
-    const std::string k = s.key("path") + "[" + std::to_string(i) + "]";
-    const Eigen::Vector2d p = vec<2>(path[i], k);
-    if (!a.path.empty() && (p - a.path.back()).norm() < 1e-3) fail(k, "repeats the previous point");
-    a.path.push_back(p);
-  }
-  const std::string end = s.string("at_end", "stop");
-  if (end == "loop") a.loop = true;
-  else if (end == "stop") a.loop = false;
-  else fail(s.key("at_end"), "must be 'stop' or 'loop', got '" + end + "'");
-  if (a.loop && (a.path.front() - a.path.back()).norm() < 1e-3)
-    a.path.pop_back();  // a closed polyline: the closing segment is implicit
-  if (a.path.size() < 2) fail(s.key("path"), "must have at least 2 distinct points");
-  s.finish();
-  return a;
+}  // namespace
+
+const config::Fields<RandomTreesSpec>& randomTreesFields() {
+  using config::closed;
+  using config::leftOpen;
+  using T = RandomTreesSpec;
+  static const config::Fields<RandomTreesSpec> fields = [] {
+    config::Fields<RandomTreesSpec> f;
+    f.number(
+         "count", [](T & t) -> auto& { return t.count; }, "", closed(0, 100000), "trees")
+        .vector(
+            "region", [](T & t) -> auto& { return t.region; }, 4, "m", config::closed(-1e5, 1e5),
+            "xmin, ymin, xmax, ymax (xmin < xmax, ymin < ymax)")
+        .vector(
+            "trunk_radius", [](T & t) -> auto& { return t.trunk_radius_m; }, 2, "m",
+            leftOpen(0, 100), "[min, max] trunk radius")
+        .vector(
+            "height", [](T & t) -> auto& { return t.height_m; }, 2, "m", leftOpen(0, 1000),
+            "[min, max] trunk top above the ground")
+        .vector(
+            "canopy_radius", [](T & t) -> auto& { return t.canopy_radius_m; }, 2, "m",
+            leftOpen(0, 100), "[min, max] canopy sphere radius")
+        .number(
+            "clearance", [](T & t) -> auto& { return t.clearance_m; }, "m", closed(3, 100),
+            "tree surfaces keep this from the actor's path and the drone's start");
+    return f;
+  }();
+  return fields;
 }
 
-DroneSpec parseDrone(const YAML::Node& node) {
-  Section s(node, "drone");
-  DroneSpec d;
-  if (s.has("start")) d.start_m = vec<3>(s.get("start"), s.key("start"));
-  if (!(d.start_m.z() > 0)) fail(s.key("start") + "[2]", "must be above the ground (> 0)");
-  d.max_speed_mps = s.number("max_speed", d.max_speed_mps);
-  requireRange(d.max_speed_mps, 0.1, 50.0, s.key("max_speed"));
-  d.max_acceleration_mps2 = s.number("max_acceleration", d.max_acceleration_mps2);
-  requireRange(d.max_acceleration_mps2, 0.1, 50.0, s.key("max_acceleration"));
-  s.finish();
-  return d;
-}
-
-ShotSection parseShot(const YAML::Node& node) {
-  Section s(node, "shot");
-  ShotSection shot;
-  shot.type = s.string("type", shot.type);
-  try {
-    shot.spec = ShotSpec::preset(shot.type);
-  } catch (const std::invalid_argument& e) {
-    fail(s.key("type"), e.what());
-  }
-  shot.spec.rho = s.number("distance", shot.spec.rho);
-  requireRange(shot.spec.rho, 1.0, 100.0, s.key("distance"));
-  const double tilt_deg = s.number("tilt_deg", shot.spec.theta / kDeg);
-  requireRange(tilt_deg, -30.0, 89.0, s.key("tilt_deg"));
-  shot.spec.theta = tilt_deg * kDeg;
-  s.finish();
-  return shot;
-}
-
-SensorsSpec parseSensors(const YAML::Node& node) {
-  Section s(node, "sensors");
-  SensorsSpec out;
-  if (s.has("lidar")) {
-    Section l(s.get("lidar"), s.key("lidar"));
-    LidarSpec& L = out.lidar;
-    L.rate_hz = l.number("rate_hz", L.rate_hz);
-    requireRange(L.rate_hz, 0.1, 100.0, l.key("rate_hz"));
-    L.beams = l.integer("beams", L.beams);
-    requireRange(L.beams, 1, 128, l.key("beams"));
-    if (l.has("fov_deg")) {
-      const Eigen::Vector2d fov = vec<2>(l.get("fov_deg"), l.key("fov_deg"));
-      requireRange(fov(0), -90, 90, l.key("fov_deg") + "[0]");
-      requireRange(fov(1), -90, 90, l.key("fov_deg") + "[1]");
-      if (!(fov(1) >= fov(0))) fail(l.key("fov_deg"), "must be [min, max] with min <= max");
-      if (L.beams > 1 && fov(1) == fov(0)) fail(l.key("fov_deg"), "must span a range for more than one beam");
-      L.fov_min_rad = fov(0) * kDeg;
-      L.fov_max_rad = fov(1) * kDeg;
+const config::Fields<Scenario>& scenarioFields() {
+  using config::closed;
+  using config::leftOpen;
+  using S = Scenario;
+  static const config::Fields<Scenario> fields = [] {
+    config::Fields<Scenario> f;
+    std::vector<std::pair<std::string, std::string>> shots;
+    std::stringstream names(ShotSpec::presetNames());
+    for (std::string n; std::getline(names, n, ',');) {
+      n.erase(0, n.find_first_not_of(' '));
+      shots.emplace_back(n, n);
     }
-    const double step_deg = l.number("azimuth_step_deg", L.azimuth_step_rad / kDeg);
-    requireRange(step_deg, 0.01, 90.0, l.key("azimuth_step_deg"));
-    L.azimuth_step_rad = step_deg * kDeg;
-    L.max_range_m = l.number("max_range", L.max_range_m);
-    requireRange(L.max_range_m, 0.5, 1000.0, l.key("max_range"));
-    L.noise_m = l.number("noise_m", L.noise_m);
-    requireRange(L.noise_m, 0.0, 1.0, l.key("noise_m"));
-    l.finish();
-  }
-  if (s.has("camera")) {
-    Section c(s.get("camera"), s.key("camera"));
-    CameraSpec& C = out.camera;
-    C.rate_hz = c.number("rate_hz", C.rate_hz);
-    requireRange(C.rate_hz, 0.1, 120.0, c.key("rate_hz"));
-    C.width_px = c.integer("width", C.width_px);
-    requireRange(C.width_px, 16, 8192, c.key("width"));
-    C.height_px = c.integer("height", C.height_px);
-    requireRange(C.height_px, 16, 8192, c.key("height"));
-    const double hfov_deg = c.number("hfov_deg", C.hfov_rad / kDeg);
-    requireRange(hfov_deg, 1.0, 170.0, c.key("hfov_deg"));
-    C.hfov_rad = hfov_deg * kDeg;
-    c.finish();
-  }
-  if (s.has("detector")) {
-    Section d(s.get("detector"), s.key("detector"));
-    DetectorSpec& D = out.detector;
-    D.noise_px = d.number("noise_px", D.noise_px);
-    requireRange(D.noise_px, 0.0, 100.0, d.key("noise_px"));
-    D.size_noise = d.number("size_noise", D.size_noise);
-    requireRange(D.size_noise, 0.0, 0.5, d.key("size_noise"));
-    D.miss_rate = d.number("miss_rate", D.miss_rate);
-    requireRange(D.miss_rate, 0.0, 1.0, d.key("miss_rate"));
-    D.false_positive_rate = d.number("false_positive_rate", D.false_positive_rate);
-    requireRange(D.false_positive_rate, 0.0, 1.0, d.key("false_positive_rate"));
-    d.finish();
-  }
-  s.finish();
-  return out;
+    f.number(
+         "duration", [](S & s) -> auto& { return s.duration_s; }, "s", closed(0.1, 1e6),
+         "simulated time (--duration overrides)")
+        .section("world", "the simulated world box and its obstacles")
+        .vector(
+            "world.size", [](S & s) -> auto& { return s.world.size_m; }, 3, "m", leftOpen(0, 1e5),
+            "extent x, y, z")
+        .vector(
+            "world.origin", [](S & s) -> auto& { return s.world.origin_m; }, 3, "m", kCoord,
+            "min corner")
+        .number(
+            "world.seed", [](S & s) -> auto& { return s.world.seed; }, "", closed(0, 9e15),
+            "random seed of trees, sensor noise and the detector")
+        .external("world.obstacles",
+                  "list of {type: box, min, max} | {type: cylinder, center: [x, y], radius, "
+                  "height, base} | {type: sphere, center, radius} | {type: wire, from, to, "
+                  "radius} (see below)")
+        .external("world.random_trees", "a forest drawn from the seed (keys below)")
+        .section("actor", "the filmed actor (required)")
+        .choice(
+            "actor.kind", [](S & s) -> auto& { return s.actor.kind; },
+            std::vector<std::pair<std::string, ActorKind>>{{"person", ActorKind::kPerson},
+                                                           {"bicycle", ActorKind::kBicycle},
+                                                           {"car", ActorKind::kCar}},
+            "what it is (sets the simulated figure and the motion model)")
+        .number(
+            "actor.speed", [](S & s) -> auto& { return s.actor.speed_mps; }, "m/s",
+            closed(0.01, 40), "cruise speed along the path")
+        .external("actor.path",
+                  "required: list of at least 2 distinct [x, y] points [m] in W, inside the map")
+        .choice(
+            "actor.at_end", [](S & s) -> auto& { return s.actor.loop; },
+            std::vector<std::pair<std::string, bool>>{{"stop", false}, {"loop", true}},
+            "after the last point: stop there, or ride back to the first and loop")
+        .section("drone", "the simulated vehicle")
+        .vector(
+            "drone.start", [](S & s) -> auto& { return s.drone.start_m; }, 3, "m", kCoord,
+            "start position, above the ground and inside the world and the map")
+        .number(
+            "drone.max_speed", [](S & s) -> auto& { return s.drone.max_speed_mps; }, "m/s",
+            closed(0.1, 50), "speed limit")
+        .number(
+            "drone.max_acceleration", [](S & s) -> auto& { return s.drone.max_acceleration_mps2; },
+            "m/s^2", closed(0.1, 50), "acceleration limit")
+        .section("shot", "the shot (--shot, --shot-distance, --shot-tilt-deg override)")
+        .custom(
+            [&shots] {
+              config::FieldInfo i;
+              i.key = "shot.type";
+              i.kind = config::Kind::kChoice;
+              for (const auto& [n, v] : shots) i.choices.push_back(n);
+              i.doc = "preset: the actor-relative azimuth";
+              return i;
+            }(),
+            [](const S& s) -> config::Value { return s.shot.type; },
+            [](S& s, const config::Value& v) {
+              s.shot.type = std::get<std::string>(v);
+              s.shot.spec.phi = ShotSpec::preset(s.shot.type).phi;
+            })
+        .number(
+            "shot.distance", [](S & s) -> auto& { return s.shot.spec.rho; }, "m", closed(1, 100),
+            "distance to the actor")
+        .number(
+            "shot.tilt_deg", [](S & s) -> auto& { return s.shot.spec.theta; }, "deg",
+            closed(-30, 89), "elevation above the horizon", kDeg)
+        .section("sensors", "the simulated sensors")
+        .number(
+            "sensors.lidar.rate_hz", [](S & s) -> auto& { return s.sensors.lidar.rate_hz; }, "Hz",
+            closed(0.1, 100), "revolutions per second")
+        .number(
+            "sensors.lidar.beams", [](S & s) -> auto& { return s.sensors.lidar.beams; }, "",
+            closed(1, 128), "laser rings")
+        .custom(
+            [] {
+              config::FieldInfo i;
+              i.key = "sensors.lidar.fov_deg";
+              i.kind = config::Kind::kRealList;
+              i.size = 2;
+              i.unit = "deg";
+              i.range = config::closed(-90, 90);
+              i.doc = "[min, max] elevation of the beams (a span for more than one beam)";
+              return i;
+            }(),
+            [](const S& s) -> config::Value {
+              return std::vector<double>{s.sensors.lidar.fov_min_rad / kDeg,
+                                         s.sensors.lidar.fov_max_rad / kDeg};
+            },
+            [](S& s, const config::Value& v) {
+              const auto& d = std::get<std::vector<double>>(v);
+              if (!(d[1] >= d[0])) throw std::invalid_argument("[min, max] with min <= max");
+              s.sensors.lidar.fov_min_rad = d[0] * kDeg;
+              s.sensors.lidar.fov_max_rad = d[1] * kDeg;
+            })
+        .number(
+            "sensors.lidar.azimuth_step_deg",
+            [](S & s) -> auto& { return s.sensors.lidar.azimuth_step_rad; }, "deg",
+            closed(0.01, 90), "horizontal step between firings", kDeg)
+        .number(
+            "sensors.lidar.max_range", [](S & s) -> auto& { return s.sensors.lidar.max_range_m; },
+            "m", closed(0.5, 1000), "longest return")
+        .number(
+            "sensors.lidar.noise_m", [](S & s) -> auto& { return s.sensors.lidar.noise_m; }, "m",
+            closed(0, 1), "range noise std-dev")
+        .number(
+            "sensors.camera.rate_hz", [](S & s) -> auto& { return s.sensors.camera.rate_hz; }, "Hz",
+            closed(0.1, 120), "frames per second")
+        .number(
+            "sensors.camera.width", [](S & s) -> auto& { return s.sensors.camera.width_px; }, "px",
+            closed(16, 8192), "image width")
+        .number(
+            "sensors.camera.height", [](S & s) -> auto& { return s.sensors.camera.height_px; },
+            "px", closed(16, 8192), "image height")
+        .number(
+            "sensors.camera.hfov_deg", [](S & s) -> auto& { return s.sensors.camera.hfov_rad; },
+            "deg", closed(1, 170), "horizontal field of view", kDeg)
+        .number(
+            "sensors.detector.noise_px", [](S & s) -> auto& { return s.sensors.detector.noise_px; },
+            "px", closed(0, 100), "simulated detector: box centre noise std-dev")
+        .number(
+            "sensors.detector.size_noise",
+            [](S & s) -> auto& { return s.sensors.detector.size_noise; }, "", closed(0, 0.5),
+            "relative box size noise std-dev")
+        .number(
+            "sensors.detector.miss_rate",
+            [](S & s) -> auto& { return s.sensors.detector.miss_rate; }, "", closed(0, 1),
+            "probability a visible actor is not detected")
+        .number(
+            "sensors.detector.false_positive_rate",
+            [](S & s) -> auto& { return s.sensors.detector.false_positive_rate; }, "", closed(0, 1),
+            "probability of one spurious box per frame")
+        .names(
+            "faults", 0, 64, {},
+            "faults injected in the run, as --fault TYPE@AT[+DURATION] (merged with the "
+            "command line's; simulation only)",
+            [](const S& s) { return s.faults; },
+            [](S& s, const std::vector<std::string>& v) { s.faults = v; });
+    return f;
+  }();
+  return fields;
 }
+
+namespace {
 
 Scenario parseRoot(const YAML::Node& root) {
   if (!root || root.IsNull()) fail("<root>", "empty scenario (needs at least 'actor.path')");
-  Section s(root, "");
+  if (!root.IsMap()) fail("<root>", "must be a mapping");
   Scenario sc;
-  sc.duration_s = s.number("duration", sc.duration_s);
-  requireRange(sc.duration_s, 0.1, 1e6, "duration");
-  if (s.has("world")) sc.world = parseWorld(s.get("world"));
-  if (!s.has("actor")) fail("actor", "required section is missing");
-  sc.actor = parseActor(s.get("actor"));
-  if (s.has("drone")) sc.drone = parseDrone(s.get("drone"));
-  if (s.has("shot")) sc.shot = parseShot(s.get("shot"));
-  if (s.has("sensors")) sc.sensors = parseSensors(s.get("sensors"));
-  s.finish();
+  scenarioFields().read(root, "", sc);
+  if (!root["actor"]) fail("actor", "required section is missing");
+  // The lists of records (external fields).
+  const YAML::Node world = root["world"];
+  if (world && world.IsMap()) {
+    if (const YAML::Node list = world["obstacles"]) {
+      if (!list.IsSequence()) fail("world.obstacles", "must be a list");
+      for (std::size_t i = 0; i < list.size(); ++i)
+        sc.world.obstacles.push_back(
+            parseObstacle(list[i], "world.obstacles[" + std::to_string(i) + "]"));
+    }
+    if (const YAML::Node trees = world["random_trees"]) {
+      RandomTreesSpec r;
+      randomTreesFields().read(trees, "world.random_trees", r);
+      if (!(r.region(2) > r.region(0)) || !(r.region(3) > r.region(1)))
+        fail("world.random_trees.region",
+             "must be [xmin, ymin, xmax, ymax] with xmin < xmax and ymin < ymax");
+      checkSpan(r.trunk_radius_m, "world.random_trees.trunk_radius");
+      checkSpan(r.height_m, "world.random_trees.height");
+      checkSpan(r.canopy_radius_m, "world.random_trees.canopy_radius");
+      sc.world.random_trees = r;
+    }
+  }
+  const YAML::Node actor = root["actor"];
+  if (!actor.IsMap() || !actor["path"]) fail("actor.path", "required key is missing");
+  const YAML::Node path = actor["path"];
+  if (!path.IsSequence() || path.size() < 2)
+    fail("actor.path", "must be a list of at least 2 [x, y] points");
+  if (path.size() > 100000) fail("actor.path", "must have at most 100000 points");
+  for (std::size_t i = 0; i < path.size(); ++i) {
+    const std::string k = "actor.path[" + std::to_string(i) + "]";
+    const YAML::Node pt = path[i];
+    if (!pt.IsSequence() || pt.size() != 2) fail(k, "must be a list of 2 numbers");
+    Eigen::Vector2d p;
+    for (int a = 0; a < 2; ++a) {
+      const std::string ka = k + "[" + std::to_string(a) + "]";
+      double v = 0;
+      try {
+        v = pt[a].as<double>();
+      } catch (const YAML::Exception&) {
+        fail(ka, "must be a finite number in [-1000000, 1000000], got '" + pt[a].Scalar() + "'");
+      }
+      if (!kCoord.contains(v))
+        fail(ka, "must be a finite number in [-1000000, 1000000], got " + pt[a].Scalar());
+      p(a) = v;
+    }
+    if (!sc.actor.path.empty() && (p - sc.actor.path.back()).norm() < 1e-3)
+      fail(k, "repeats the previous point");
+    sc.actor.path.push_back(p);
+  }
+  if (sc.actor.loop && (sc.actor.path.front() - sc.actor.path.back()).norm() < 1e-3)
+    sc.actor.path.pop_back();  // a closed polyline: the closing segment is implicit
+  if (sc.actor.path.size() < 2) fail("actor.path", "must have at least 2 distinct points");
+  // Rules between keys.
+  if (!(sc.drone.start_m.z() > 0)) fail("drone.start[2]", "must be above the ground (> 0)");
+  const SensorsSpec& sn = sc.sensors;
+  if (sn.lidar.beams > 1 && sn.lidar.fov_max_rad == sn.lidar.fov_min_rad)
+    fail("sensors.lidar.fov_deg", "must span a range for more than one beam");
   // The drone must start inside the world box.
   const Eigen::Vector3d lo = sc.world.origin_m, hi = sc.world.origin_m + sc.world.size_m;
   for (int i = 0; i < 3; ++i)
@@ -368,9 +399,12 @@ YAML::Node parseYaml(const std::string& text) {
 
 const char* actorKindName(ActorKind kind) {
   switch (kind) {
-    case ActorKind::kPerson: return "person";
-    case ActorKind::kBicycle: return "bicycle";
-    case ActorKind::kCar: return "car";
+    case ActorKind::kPerson:
+      return "person";
+    case ActorKind::kBicycle:
+      return "bicycle";
+    case ActorKind::kCar:
+      return "car";
   }
   return "?";
 }

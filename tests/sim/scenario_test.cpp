@@ -94,27 +94,27 @@ TEST(Scenario, ErrorsNameTheKey) {
       errorOf(std::string(kMinimal) +
               "world: {obstacles: [{type: sphere, center: [0,0,5], radius: 1}, {type: box, min: [0,0,0], max: [1,1,1]},"
               " {type: cylinder, center: [0, 0], radius: -1, height: 3}]}"),
-      "world.obstacles[2].radius: must be > 0"));
+      "world.obstacles[2].radius = -1: must be a finite number in (0, 1000]"));
   EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "world: {obstacles: [{type: sphere, center: [0,0,5], radiuss: 1}]}"),
                          "world.obstacles[0].radius"));  // the required key is missing
   EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "world: {obstacles: [{type: sphere, center: [0,0,5], radius: 1, color: red}]}"),
                          "world.obstacles[0].color: unknown key"));
   EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "world: {obstacles: [{type: cone}]}"), "world.obstacles[0].type"));
-  EXPECT_TRUE(startsWith(errorOf("actor: {speed: fast, path: [[0, 0], [1, 0]]}"), "actor.speed: must be a number"));
-  EXPECT_TRUE(startsWith(errorOf("actor: {speed: -2, path: [[0, 0], [1, 0]]}"), "actor.speed: must be in"));
+  EXPECT_TRUE(startsWith(errorOf("actor: {speed: fast, path: [[0, 0], [1, 0]]}"), "actor.speed = fast: must be a finite number"));
+  EXPECT_TRUE(startsWith(errorOf("actor: {speed: -2, path: [[0, 0], [1, 0]]}"), "actor.speed = -2: must be a finite number in [0.01, 40]"));
   EXPECT_TRUE(startsWith(errorOf("actor: {kind: horse, path: [[0, 0], [1, 0]]}"), "actor.kind"));
   EXPECT_TRUE(startsWith(errorOf("actor: {path: [[0, 0]]}"), "actor.path"));
   EXPECT_TRUE(startsWith(errorOf("actor: {path: [[0, 0], [1, 0, 3]]}"), "actor.path[1]"));
   EXPECT_TRUE(startsWith(errorOf("actor: {path: [[0, 0], [1, 0]], at_end: bounce}"), "actor.at_end"));
   EXPECT_TRUE(startsWith(errorOf("duration: 10"), "actor: required"));
-  EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "duration: 0"), "duration: must be in"));
+  EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "duration: 0"), "duration = 0: must be a finite number in"));
   const std::string shot = errorOf(std::string(kMinimal) + "shot: {type: sideways}");
-  EXPECT_TRUE(startsWith(shot, "shot.type:")) << shot;
+  EXPECT_TRUE(startsWith(shot, "shot.type = sideways: must be one of")) << shot;
   EXPECT_NE(shot.find("left, right, front, back"), std::string::npos) << shot;
   EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "shot: {tilt_deg: 120}"), "shot.tilt_deg"));
   EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "sensors: {lidar: {fov_deg: [-100, 15]}}"), "sensors.lidar.fov_deg[0]"));
   EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "sensors: {lidar: {beams: 0}}"), "sensors.lidar.beams"));
-  EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "sensors: {camera: {width: 12.5}}"), "sensors.camera.width: must be an integer"));
+  EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "sensors: {camera: {width: 12.5}}"), "sensors.camera.width = 12.5: must be an integer"));
   EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "sensors: {radar: {}}"), "sensors.radar: unknown key"));
   EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "world: {random_trees: {count: 5, height: [8, 6]}}"), "world.random_trees.height"));
   EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "world: {random_trees: {clearance: 1}}"), "world.random_trees.clearance"));
@@ -126,8 +126,8 @@ TEST(Scenario, ErrorsNameTheKey) {
                          "world.obstacles[0].to"));
   EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "world: {obstacles: [{type: box, min: [0,0,0], max: [1,-1,1]}]}"),
                          "world.obstacles[0].max"));
-  EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "world: [1, 2]"), "world: must be a mapping"));
-  EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "duration: .nan"), "duration: must be finite"));
+  EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "world: [1, 2]"), "world = [1, 2]: must be a map"));
+  EXPECT_TRUE(startsWith(errorOf(std::string(kMinimal) + "duration: .nan"), "duration = .nan: must be a finite number"));
 }
 
 TEST(Scenario, MalformedYamlAndEmptyInput) {

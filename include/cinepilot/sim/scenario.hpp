@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 
+#include "cinepilot/core/config_fields.hpp"
 #include "cinepilot/core/primitive_field.hpp"
 #include "cinepilot/core/types.hpp"
 
@@ -23,7 +24,7 @@ struct RandomTreesSpec {
   int count = 0;
   Eigen::Vector4d region = Eigen::Vector4d(-50, -50, 50, 50);  ///< [m] xmin, ymin, xmax, ymax
   Eigen::Vector2d trunk_radius_m = Eigen::Vector2d(0.2, 0.5);
-  Eigen::Vector2d height_m = Eigen::Vector2d(6, 18);           ///< trunk top above ground
+  Eigen::Vector2d height_m = Eigen::Vector2d(6, 18);  ///< trunk top above ground
   Eigen::Vector2d canopy_radius_m = Eigen::Vector2d(1.5, 4);
   /// [m] minimum distance from any tree surface to the actor's path corridor and to the
   /// drone's start (docs/design.md: at least 3 m). Key `clearance`.
@@ -51,8 +52,8 @@ const char* actorKindName(ActorKind kind);
 
 struct ActorSpec {
   ActorKind kind = ActorKind::kPerson;
-  double speed_mps = 2.5;               ///< cruise speed along the path (key `speed`)
-  std::vector<Eigen::Vector2d> path;    ///< [m] polyline in W, at least 2 points
+  double speed_mps = 2.5;             ///< cruise speed along the path (key `speed`)
+  std::vector<Eigen::Vector2d> path;  ///< [m] polyline in W, at least 2 points
   /// Key `at_end: stop|loop`. loop: after the last point the actor rides straight back to the
   /// first and starts over (the closing segment is part of the path); stop: it brakes and
   /// stands at the last point.
@@ -82,17 +83,17 @@ struct LidarSpec {
 
 struct CameraSpec {
   double rate_hz = 15;
-  int width_px = 960;   ///< key `width`
-  int height_px = 540;  ///< key `height`
+  int width_px = 960;                 ///< key `width`
+  int height_px = 540;                ///< key `height`
   double hfov_rad = 80 * M_PI / 180;  ///< key `hfov_deg`
 };
 
 /// Optional `sensors.detector` section: the simulated detector's error model.
 struct DetectorSpec {
-  double noise_px = 2.0;             ///< std-dev of box centre noise [px] (key `noise_px`)
-  double size_noise = 0.03;          ///< relative std-dev of box width/height (`size_noise`)
-  double miss_rate = 0.05;           ///< probability a visible actor is not detected
-  double false_positive_rate = 0.02; ///< probability of one spurious box per frame
+  double noise_px = 2.0;              ///< std-dev of box centre noise [px] (key `noise_px`)
+  double size_noise = 0.03;           ///< relative std-dev of box width/height (`size_noise`)
+  double miss_rate = 0.05;            ///< probability a visible actor is not detected
+  double false_positive_rate = 0.02;  ///< probability of one spurious box per frame
 };
 
 struct SensorsSpec {
@@ -108,8 +109,19 @@ struct Scenario {
   DroneSpec drone;
   ShotSection shot;
   SensorsSpec sensors;
-  std::string source;      ///< file path, or "<string>"
+  /// Key `faults`: fault specs as `--fault` takes them (TYPE@AT[+DURATION], runtime/faults.hpp),
+  /// injected in simulated runs together with the command line's. Checked by the app, which
+  /// parses them (the simulator does not know the runtime's fault types).
+  std::vector<std::string> faults;
+  std::string source;  ///< file path, or "<string>"
 };
+
+/// Every scalar key of a scenario file with unit, range and meaning (docs/config.md); the
+/// record lists (world.obstacles, actor.path, world.random_trees) are read by the loader with
+/// their own field lists.
+const config::Fields<Scenario>& scenarioFields();
+/// The keys of `world.random_trees`.
+const config::Fields<RandomTreesSpec>& randomTreesFields();
 
 /// Loads and validates a scenario file.
 /// @throws std::invalid_argument "<path>: cannot open scenario file" when missing/unreadable,
