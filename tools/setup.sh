@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Idempotent setup for a fresh Debian 12 machine: installs everything the build, the tests
-# and the benchmarks need from Debian's archive, then fetches and converts the detector model.
+# and the benchmarks need from Debian's archive, then fetches and converts the detector model
+# and cuts the simulator's actor billboards out of photos (tools/sim_assets).
 # Usage: tools/setup.sh [--no-models]
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -48,5 +49,11 @@ fi
 
 if [ "${1:-}" != "--no-models" ] && [ -x "$root/tools/models/fetch_models.sh" ]; then
   "$root/tools/models/fetch_models.sh" || echo "[setup] WARNING: model fetch failed; the DNN detector will be unavailable (the simulated detector still works)"
+fi
+# The simulator's actor billboards: cut-outs of real photos from opencv-doc and darknet (above),
+# computed once into models/sim_assets (git-ignored; skipped when already up to date).
+if [ "${1:-}" != "--no-models" ] && [ -f "$root/tools/sim_assets/prepare_actor_assets.py" ]; then
+  /usr/bin/python3 "$root/tools/sim_assets/prepare_actor_assets.py" --out "$root/models/sim_assets" ||
+    echo "[setup] WARNING: actor photo cut-outs not prepared; the simulator draws its procedural figure, which --detector dnn does not recognise"
 fi
 echo "[setup] done"

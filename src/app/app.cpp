@@ -374,6 +374,12 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
     ctx.actor_mode = "vision";
     if (ctx.simulated) {
       p.actor = std::make_unique<runtime::VisionStage>(config.vision.localizer,
+      if (ctx.simulated && p.world && !p.world->cameraSimulator().rendersPhotos(scenario.actor.kind)) {
+        log::warn("--detector dnn will not work well: the simulator draws its procedural actor ({}), which the "
+                  "network recognises in few frames; run `bash tools/setup.sh` for the photo cut-outs",
+                  p.world->cameraSimulator().photoStatus().empty() ? "no cut-out of this actor kind"
+                                                                   : p.world->cameraSimulator().photoStatus());
+      }
                                                        p.world->cameraModel(), detector, vcfg);
     } else if (p.replay && p.replay->cameraModel()) {
       p.actor = std::make_unique<runtime::VisionStage>(config.vision.localizer,

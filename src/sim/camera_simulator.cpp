@@ -10,6 +10,7 @@
 
 #include "actor_figure.hpp"
 #include "cinepilot/core/frames.hpp"
+#include "cinepilot/core/log.hpp"
 
 namespace cinepilot::sim {
 namespace {
@@ -35,7 +36,8 @@ uint32_t hash2(int x, int y) {
 /// Projection, clipping (near plane + guard-banded side planes) and polygon filling.
 class Painter {
  public:
-  Painter(const CameraModel& K, const Eigen::Isometry3d& T_W_C, cv::Mat& img, double near, const Vec3& sun)
+  Painter(const CameraModel& K, const Eigen::Isometry3d& T_W_C, cv::Mat& img, double near,
+          const Vec3& sun)
       : K_(K), img_(img), near_(near), sun_(sun.normalized()) {
     R_C_W_ = T_W_C.linear().transpose();
     t_C_W_ = -R_C_W_ * T_W_C.translation();
@@ -52,7 +54,9 @@ class Painter {
   const Vec3& eye() const { return eye_; }
   Vec3 toC(const Vec3& p_W) const { return R_C_W_ * p_W + t_C_W_; }
 
-  double shade(const Vec3& normal_W) const { return 0.62 + 0.38 * std::max(0.0, normal_W.dot(sun_)); }
+  double shade(const Vec3& normal_W) const {
+    return 0.62 + 0.38 * std::max(0.0, normal_W.dot(sun_));
+  }
 
   /// Fills the convex polygon with corners pts_W (any winding).
   void polygon(const Vec3* pts_W, int n, const cv::Vec3b& colour) {
@@ -64,9 +68,11 @@ class Painter {
     constexpr double kScale = 1 << kShift;
     for (const Vec3& p : buf_a_) {
       const double u = K_.fx_px * p.x() / p.z() + K_.cx_px, v = K_.fy_px * p.y() / p.z() + K_.cy_px;
-      pix_.emplace_back(static_cast<int>(std::lround(u * kScale)), static_cast<int>(std::lround(v * kScale)));
+      pix_.emplace_back(static_cast<int>(std::lround(u * kScale)),
+                        static_cast<int>(std::lround(v * kScale)));
     }
-    cv::fillConvexPoly(img_, pix_.data(), static_cast<int>(pix_.size()), toScalar(colour), cv::LINE_8, kShift);
+    cv::fillConvexPoly(img_, pix_.data(), static_cast<int>(pix_.size()), toScalar(colour),
+                       cv::LINE_8, kShift);
   }
 
   /// A thick line (wire) from a to b.
@@ -84,7 +90,8 @@ class Painter {
     cv::Point ib(cvRound(std::clamp(pb.x, -1e7, 1e7)), cvRound(std::clamp(pb.y, -1e7, 1e7)));
     if (!cv::clipLine(bounds, ia, ib)) return;
     const double z = std::max(near_, std::min(a.z(), b.z()));
-    const int thickness = std::clamp(static_cast<int>(std::lround(K_.fx_px * 2 * radius_m / z)), 1, 60);
+    const int thickness =
+        std::clamp(static_cast<int>(std::lround(K_.fx_px * 2 * radius_m / z)), 1, 60);
     cv::line(img_, ia, ib, toScalar(colour), thickness, cv::LINE_AA);
   }
 
@@ -128,12 +135,18 @@ constexpr int kPrismSides = 12;
 
 cv::Vec3b materialColour(Material m) {
   switch (m) {
-    case Material::kBuilding: return {150, 155, 165};
-    case Material::kPole: return {105, 110, 118};
-    case Material::kWire: return {30, 30, 35};
-    case Material::kRock: return {120, 125, 130};
-    case Material::kTrunk: return {40, 65, 95};
-    case Material::kCanopy: return {45, 120, 55};
+    case Material::kBuilding:
+      return {150, 155, 165};
+    case Material::kPole:
+      return {105, 110, 118};
+    case Material::kWire:
+      return {30, 30, 35};
+    case Material::kRock:
+      return {120, 125, 130};
+    case Material::kTrunk:
+      return {40, 65, 95};
+    case Material::kCanopy:
+      return {45, 120, 55};
   }
   return {128, 128, 128};
 }
@@ -142,16 +155,20 @@ void drawCylinder(Painter& P, const Cylinder& c, const cv::Vec3b& base, bool bar
   const Vec3& eye = P.eye();
   std::array<Vec3, 4> quad;
   for (int k = 0; k < kPrismSides; ++k) {
-    const double a0 = 2 * M_PI * k / kPrismSides, a1 = 2 * M_PI * (k + 1) / kPrismSides, am = 0.5 * (a0 + a1);
+    const double a0 = 2 * M_PI * k / kPrismSides, a1 = 2 * M_PI * (k + 1) / kPrismSides,
+                 am = 0.5 * (a0 + a1);
     const Vec3 n(std::cos(am), std::sin(am), 0);
-    const Vec3 mid(c.center.x() + c.radius_m * n.x(), c.center.y() + c.radius_m * n.y(), 0.5 * (c.z_min + c.z_max));
+    const Vec3 mid(c.center.x() + c.radius_m * n.x(), c.center.y() + c.radius_m * n.y(),
+                   0.5 * (c.z_min + c.z_max));
     Vec3 to_face = mid - eye;
     to_face.z() = 0;
     if (n.dot(to_face) >= 0) continue;  // back face
-    const Vec3 p0(c.center.x() + c.radius_m * std::cos(a0), c.center.y() + c.radius_m * std::sin(a0), 0);
-    const Vec3 p1(c.center.x() + c.radius_m * std::cos(a1), c.center.y() + c.radius_m * std::sin(a1), 0);
-    quad = {Vec3(p0.x(), p0.y(), c.z_min), Vec3(p1.x(), p1.y(), c.z_min), Vec3(p1.x(), p1.y(), c.z_max),
-            Vec3(p0.x(), p0.y(), c.z_max)};
+    const Vec3 p0(c.center.x() + c.radius_m * std::cos(a0),
+                  c.center.y() + c.radius_m * std::sin(a0), 0);
+    const Vec3 p1(c.center.x() + c.radius_m * std::cos(a1),
+                  c.center.y() + c.radius_m * std::sin(a1), 0);
+    quad = {Vec3(p0.x(), p0.y(), c.z_min), Vec3(p1.x(), p1.y(), c.z_min),
+            Vec3(p1.x(), p1.y(), c.z_max), Vec3(p0.x(), p0.y(), c.z_max)};
     double f = P.shade(n);
     if (bark && (k % 2)) f *= 0.85;
     P.polygon(quad.data(), 4, scale(base, f));
@@ -161,14 +178,16 @@ void drawCylinder(Painter& P, const Cylinder& c, const cv::Vec3b& base, bool bar
     std::array<Vec3, kPrismSides> cap;
     for (int k = 0; k < kPrismSides; ++k) {
       const double a = 2 * M_PI * k / kPrismSides;
-      cap[k] = Vec3(c.center.x() + c.radius_m * std::cos(a), c.center.y() + c.radius_m * std::sin(a), top ? c.z_max : c.z_min);
+      cap[k] = Vec3(c.center.x() + c.radius_m * std::cos(a),
+                    c.center.y() + c.radius_m * std::sin(a), top ? c.z_max : c.z_min);
     }
     P.polygon(cap.data(), kPrismSides, scale(base, P.shade(Vec3(0, 0, top ? 1 : -1))));
   }
 }
 
 /// The silhouette disc of a sphere (radius `frac` of it, centred `offset` radii towards `dir`).
-void sphereDisc(Painter& P, const Sphere& s, double frac, const Vec3& offset_W, const cv::Vec3b& colour) {
+void sphereDisc(Painter& P, const Sphere& s, double frac, const Vec3& offset_W,
+                const cv::Vec3b& colour) {
   const Vec3 to_eye = P.eye() - s.center;
   const double D = to_eye.norm(), r = s.radius_m;
   const Vec3 u = to_eye / D;
@@ -206,7 +225,8 @@ void drawSphere(Painter& P, const Sphere& s, const cv::Vec3b& base, int seed, cv
   const Vec3 e2 = u.cross(e1);
   for (int k = 0; k < 3; ++k) {
     const uint32_t h = hash2(seed, k);
-    const double a = (h & 1023) / 1023.0 * 2 * M_PI, rad = 0.35 + 0.35 * ((h >> 10) & 1023) / 1023.0;
+    const double a = (h & 1023) / 1023.0 * 2 * M_PI,
+                 rad = 0.35 + 0.35 * ((h >> 10) & 1023) / 1023.0;
     const Vec3 off = s.radius_m * rad * (std::cos(a) * e1 + std::sin(a) * e2);
     sphereDisc(P, s, 0.28, off, scale(base, k == 0 ? 1.2 : 0.8));
   }
@@ -264,8 +284,8 @@ PlacedFigure placeFigure(const ActorState& actor, ActorKind kind) {
 }
 
 /// Corners (W) of part faces: boxes -> 6 quads; discs -> one 16-gon.
-void partGeometry(const PlacedFigure& fig, const detail::FigurePart& part, std::vector<Face>* faces, const Vec3& eye,
-                  const Painter* P, std::vector<Vec3>* all_points) {
+void partGeometry(const PlacedFigure& fig, const detail::FigurePart& part, std::vector<Face>* faces,
+                  const Vec3& eye, const Painter* P, std::vector<Vec3>* all_points) {
   const Eigen::Matrix3d R = fig.R_W_A * part.R_A_P;
   const Vec3 c = fig.R_W_A * part.center_A + fig.t_W_A;
   const Vec3& h = part.half_extents;
@@ -290,7 +310,8 @@ void partGeometry(const PlacedFigure& fig, const detail::FigurePart& part, std::
   }
   if (all_points)
     for (int k = 0; k < 8; ++k)
-      all_points->push_back(c + R * Vec3((k & 1) ? h.x() : -h.x(), (k & 2) ? h.y() : -h.y(), (k & 4) ? h.z() : -h.z()));
+      all_points->push_back(c + R * Vec3((k & 1) ? h.x() : -h.x(), (k & 2) ? h.y() : -h.y(),
+                                         (k & 4) ? h.z() : -h.z()));
   if (!faces) return;
   for (int fi = 0; fi < 6; ++fi) {
     const int axis = fi / 2;
@@ -319,7 +340,8 @@ void partGeometry(const PlacedFigure& fig, const detail::FigurePart& part, std::
       for (int sidx = 1; sidx < bands; sidx += 2) {
         Face st;
         st.n = 4;
-        const double z0 = -h.z() + 2 * h.z() * sidx / bands, z1 = -h.z() + 2 * h.z() * (sidx + 1) / bands;
+        const double z0 = -h.z() + 2 * h.z() * sidx / bands,
+                     z1 = -h.z() + 2 * h.z() * (sidx + 1) / bands;
         const int other = axis == 0 ? 1 : 0;  // the horizontal axis of this face
         const double sx[4] = {-1, 1, 1, -1};
         const double zz[4] = {z0, z0, z1, z1};
@@ -337,20 +359,179 @@ void partGeometry(const PlacedFigure& fig, const detail::FigurePart& part, std::
   }
 }
 
+// ---- Photo billboards ------------------------------------------------------------------------
+
+/// One billboard in W: corners top-left, top-right, bottom-right, bottom-left as seen from the
+/// camera, in a vertical plane through the actor's ground point facing the camera.
+struct BillboardQuad {
+  const detail::BillboardImage* image = nullptr;
+  bool mirror = false;
+  std::array<Vec3, 4> corners_W;
+  Vec3 normal_W = Vec3::UnitX();  // horizontal, towards the camera
+};
+
+std::vector<BillboardQuad> billboardQuads(const detail::ActorBillboards& bb, unsigned variant,
+                                          const ActorState& actor, ActorKind kind,
+                                          const Vec3& eye) {
+  const Vec3 g = placeFigure(actor, kind).t_W_A;
+  Vec3 n = eye - g;
+  n.z() = 0;
+  // Straight above the actor: show its side (the plane along its direction of motion).
+  if (n.norm() < 1e-6) n = Vec3(-std::sin(actor.yaw_rad), std::cos(actor.yaw_rad), 0);
+  n.normalize();
+  const Vec3 right = Vec3::UnitZ().cross(n);  // the image's right for a camera without roll
+  const double bearing = std::atan2(-n.y(), -n.x());
+  std::vector<BillboardQuad> out;
+  for (const detail::BillboardLayer& l :
+       bb.layers(kind, wrapAngle(actor.yaw_rad - bearing), variant)) {
+    BillboardQuad q;
+    q.image = l.image;
+    q.mirror = l.mirror;
+    q.normal_W = n;
+    const Vec3 c = g + l.offset_m * right;
+    const Vec3 half = 0.5 * l.width_m * right, up = l.height_m * Vec3::UnitZ();
+    q.corners_W = {c - half + up, c + half + up, c + half, c - half};
+    out.push_back(q);
+  }
+  return out;
+}
+
+/// Draws a soft contact shadow: a dark disc on the ground under the actor, shifted away from
+/// the sun, so that the cut-out stands on the ground instead of floating over it.
+void drawShadow(cv::Mat& img, const CameraModel& K, const Eigen::Isometry3d& T_C_W,
+                const Vec3& ground_W, double radius_m, const Vec3& sun_W, double near_m,
+                cv::Mat& scratch) {
+  Vec3 away(-sun_W.x(), -sun_W.y(), 0);
+  if (away.norm() > 1e-6) away = away.normalized() * (0.3 * radius_m);
+  constexpr int kN = 18;
+  std::array<cv::Point2f, kN> px;
+  for (int k = 0; k < kN; ++k) {
+    const double a = 2 * M_PI * k / kN;
+    const Vec3 p = T_C_W * (ground_W + away +
+                            Vec3(radius_m * std::cos(a), 0.7 * radius_m * std::sin(a), 0.01));
+    if (p.z() < near_m) return;
+    px[k] = cv::Point2f(static_cast<float>(K.fx_px * p.x() / p.z() + K.cx_px),
+                        static_cast<float>(K.fy_px * p.y() / p.z() + K.cy_px));
+  }
+  const cv::Rect box = cv::boundingRect(std::vector<cv::Point2f>(px.begin(), px.end()));
+  const cv::Rect roi =
+      (box + cv::Size(4, 4) - cv::Point(2, 2)) & cv::Rect(0, 0, img.cols, img.rows);
+  if (roi.area() <= 0 || box.width > 4 * img.cols) return;
+  scratch.create(roi.size(), CV_8UC1);
+  scratch.setTo(0);
+  std::array<cv::Point, kN> ipx;
+  for (int k = 0; k < kN; ++k)
+    ipx[k] = cv::Point(cvRound((px[k].x - roi.x) * 8), cvRound((px[k].y - roi.y) * 8));
+  cv::fillConvexPoly(scratch, ipx.data(), kN, cv::Scalar(255), cv::LINE_AA, 3);
+  cv::GaussianBlur(scratch, scratch, cv::Size(5, 5), 0);
+  cv::Mat dst = img(roi);
+  for (int y = 0; y < roi.height; ++y) {
+    const uchar* m = scratch.ptr<uchar>(y);
+    uchar* d = dst.ptr<uchar>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      if (!m[x]) continue;
+      const int f = 255 - (m[x] * 100) / 255;  // down to 61 % brightness in the core
+      for (int c = 0; c < 3; ++c) d[3 * x + c] = static_cast<uchar>((d[3 * x + c] * f) / 255);
+    }
+  }
+}
+
+/// Warps a cut-out onto its projected quad and composites it (premultiplied alpha), lit by
+/// the sun on its camera-facing side and hazed like the ground at that distance. Skipped when
+/// a corner is behind the near plane (the camera is inside the actor).
+void drawBillboard(cv::Mat& img, const CameraModel& K, const Eigen::Isometry3d& T_C_W,
+                   const BillboardQuad& q, double near_m, const Vec3& sun_W, double haze_distance_m,
+                   cv::Mat& scratch) {
+  std::array<cv::Point2f, 4> dst;
+  double dist = 0;
+  for (int k = 0; k < 4; ++k) {
+    const Vec3 p = T_C_W * q.corners_W[k];
+    if (p.z() < near_m) return;
+    dist += 0.25 * p.norm();
+    const double u = K.fx_px * p.x() / p.z() + K.cx_px, v = K.fy_px * p.y() / p.z() + K.cy_px;
+    if (std::abs(u) > 1e6 || std::abs(v) > 1e6) return;
+    dst[k] = cv::Point2f(static_cast<float>(u), static_cast<float>(v));
+  }
+  const cv::Rect box = cv::boundingRect(std::vector<cv::Point2f>(dst.begin(), dst.end()));
+  const cv::Rect roi =
+      (box + cv::Size(2, 2) - cv::Point(1, 1)) & cv::Rect(0, 0, img.cols, img.rows);
+  if (roi.area() <= 0) return;
+  // The pyramid level nearest above the size on screen: warping then only magnifies or
+  // shrinks by less than 2 (bilinear sampling does not alias).
+  const double h_px = std::max(cv::norm(dst[3] - dst[0]), cv::norm(dst[2] - dst[1]));
+  size_t level = 0;
+  while (level + 1 < q.image->levels.size() && q.image->levels[level + 1].rows >= h_px) ++level;
+  const cv::Mat& src = q.image->levels[level];
+  const float w = static_cast<float>(src.cols), h = static_cast<float>(src.rows);
+  std::array<cv::Point2f, 4> from = {cv::Point2f(0, 0), cv::Point2f(w, 0), cv::Point2f(w, h),
+                                     cv::Point2f(0, h)};
+  if (q.mirror) {
+    std::swap(from[0], from[1]);
+    std::swap(from[2], from[3]);
+  }
+  for (auto& p : from) p -= cv::Point2f(0.5f, 0.5f);  // pixel centres at integer coordinates
+  std::array<cv::Point2f, 4> to;
+  for (int k = 0; k < 4; ++k)
+    to[k] =
+        dst[k] - cv::Point2f(static_cast<float>(roi.x) + 0.5f, static_cast<float>(roi.y) + 0.5f);
+  const cv::Mat M = cv::getPerspectiveTransform(from.data(), to.data());
+  cv::warpPerspective(src, scratch, M, roi.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+                      cv::Scalar::all(0));
+  const double lambert = std::max(0.0, q.normal_W.dot(sun_W.normalized()));
+  const double hz = dist / (dist + haze_distance_m);
+  const int gain = static_cast<int>(256 * (0.82 + 0.3 * lambert) * (1 - hz));
+  const int haze[3] = {static_cast<int>(215 * hz * 256), static_cast<int>(205 * hz * 256),
+                       static_cast<int>(190 * hz * 256)};
+  cv::Mat out = img(roi);
+  for (int y = 0; y < roi.height; ++y) {
+    const cv::Vec4b* s = scratch.ptr<cv::Vec4b>(y);
+    uchar* d = out.ptr<uchar>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      const int a = s[x][3];
+      if (!a) continue;
+      for (int c = 0; c < 3; ++c) {
+        // premultiplied: out = dst (1 - a) + gain * colour + haze * a
+        const int v =
+            (d[3 * x + c] * (255 - a)) / 255 + ((s[x][c] * gain + (haze[c] * a) / 255) >> 8);
+        d[3 * x + c] = static_cast<uchar>(std::min(255, v));
+      }
+    }
+  }
+}
+
 }  // namespace
 
 CameraSimulator::CameraSimulator(const CameraModel& model, const World& world, const Config& config)
     : model_(model), world_(world), config_(config), rng_(config.seed) {
   if (model_.distortion.cwiseAbs().maxCoeff() > 0)
-    throw std::invalid_argument("CameraSimulator: the renderer is a pinhole; use a camera model without distortion");
+    throw std::invalid_argument(
+        "CameraSimulator: the renderer is a pinhole; use a camera model without distortion");
   if (model_.width_px < 1 || model_.height_px < 1 || !(model_.fx_px > 0) || !(model_.fy_px > 0))
     throw std::invalid_argument("CameraSimulator: invalid camera model");
+  if (config_.photo_actor) {
+    try {
+      billboards_ = detail::ActorBillboards::load(config_.actor_assets_dir);
+    } catch (const std::exception& e) {
+      photo_status_ = e.what();
+      log::warn(
+          "camera simulator: {}; drawing the procedural actor figure instead, which a real COCO "
+          "detector "
+          "(--detector dnn) recognises in few frames. Install the photos with `bash "
+          "tools/setup.sh` "
+          "(Debian opencv-doc and darknet, then tools/sim_assets/prepare_actor_assets.py)",
+          photo_status_);
+    }
+  }
   if (config_.pixel_noise > 0) {
     // A noise texture larger than the image, sampled at a random offset per frame.
     noise_.create(model_.height_px + 64, model_.width_px + 64, CV_8UC3);
     cv::RNG r(static_cast<uint64>(config_.seed));
     r.fill(noise_, cv::RNG::NORMAL, cv::Scalar::all(8), cv::Scalar::all(config_.pixel_noise));
   }
+}
+
+bool CameraSimulator::rendersPhotos(ActorKind kind) const {
+  return billboards_ && billboards_->has(kind);
 }
 
 double CameraSimulator::cameraYaw(const Eigen::Matrix3d& R_W_C) {
@@ -374,7 +555,8 @@ Eigen::Isometry3d CameraSimulator::lookAt(const Vec3& eye, const Vec3& target) {
   return T;
 }
 
-CameraTruth CameraSimulator::computeTruth(const Eigen::Isometry3d& T_W_C, const ActorState& actor, ActorKind kind) const {
+CameraTruth CameraSimulator::computeTruth(const Eigen::Isometry3d& T_W_C, const ActorState& actor,
+                                          ActorKind kind) const {
   CameraTruth t;
   if (!T_W_C.matrix().allFinite() || !actor.position_W.allFinite()) return t;
   const Vec3 eye = T_W_C.translation();
@@ -386,14 +568,22 @@ CameraTruth CameraSimulator::computeTruth(const Eigen::Isometry3d& T_W_C, const 
 
   const PlacedFigure fig = placeFigure(actor, kind);
   std::vector<Vec3> pts;
-  for (const auto& part : fig.parts) partGeometry(fig, part, nullptr, eye, nullptr, &pts);
+  if (rendersPhotos(kind)) {
+    // The cut-outs are cropped to their masks, so the quads' extent is the drawn actor's.
+    for (const BillboardQuad& q :
+         billboardQuads(*billboards_, config_.actor_variant, actor, kind, eye))
+      pts.insert(pts.end(), q.corners_W.begin(), q.corners_W.end());
+  } else {
+    for (const auto& part : fig.parts) partGeometry(fig, part, nullptr, eye, nullptr, &pts);
+  }
   double x0 = 1e18, y0 = 1e18, x1 = -1e18, y1 = -1e18;
   int in_front = 0;
   for (const Vec3& p_W : pts) {
     const Vec3 p = T_C_W * p_W;
     if (p.z() <= config_.near_plane_m) continue;
     ++in_front;
-    const double u = model_.fx_px * p.x() / p.z() + model_.cx_px, v = model_.fy_px * p.y() / p.z() + model_.cy_px;
+    const double u = model_.fx_px * p.x() / p.z() + model_.cx_px,
+                 v = model_.fy_px * p.y() / p.z() + model_.cy_px;
     x0 = std::min(x0, u);
     x1 = std::max(x1, u);
     y0 = std::min(y0, v);
@@ -427,7 +617,8 @@ void CameraSimulator::drawGround(const Eigen::Isometry3d& T_W_C, cv::Mat& out) {
   Eigen::Vector3f o = T_W_C.translation().cast<float>();
   o.z() = std::max(o.z(), 0.02f);
   // Pixel (u, v) of the small image is pixel sub * (u + 0.5) - 0.5 of the full one.
-  const float fx = static_cast<float>(model_.fx_px / sub), fy = static_cast<float>(model_.fy_px / sub);
+  const float fx = static_cast<float>(model_.fx_px / sub),
+              fy = static_cast<float>(model_.fy_px / sub);
   const float cx = static_cast<float>((model_.cx_px + 0.5) / sub - 0.5);
   const float cy = static_cast<float>((model_.cy_px + 0.5) / sub - 0.5);
   const Eigen::Vector3f du = R.col(0) / fx;
@@ -483,8 +674,8 @@ void CameraSimulator::drawGround(const Eigen::Isometry3d& T_W_C, cv::Mat& out) {
   if (sub > 1) cv::resize(bgr, out, out.size(), 0, 0, cv::INTER_LINEAR);
 }
 
-void CameraSimulator::render(const Eigen::Isometry3d& T_W_C, const ActorState& actor, ActorKind kind, cv::Mat& bgr,
-                             CameraTruth* truth) {
+void CameraSimulator::render(const Eigen::Isometry3d& T_W_C, const ActorState& actor,
+                             ActorKind kind, cv::Mat& bgr, CameraTruth* truth) {
   bgr.create(model_.height_px, model_.width_px, CV_8UC3);
   if (!T_W_C.matrix().allFinite()) {
     bgr.setTo(cv::Scalar::all(128));
@@ -523,18 +714,33 @@ void CameraSimulator::render(const Eigen::Isometry3d& T_W_C, const ActorState& a
     items.push_back({d, i});
   }
   const double actor_depth = (actor.position_W - eye).norm() - 0.6;
-  if (actor.position_W.allFinite() && in_frustum(actor.position_W, 2.5)) items.push_back({actor_depth, -1});
+  if (actor.position_W.allFinite() && in_frustum(actor.position_W, 2.5))
+    items.push_back({actor_depth, -1});
   std::sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
     return a.depth > b.depth || (a.depth == b.depth && a.index < b.index);
   });
 
   std::vector<Face> faces;
   for (const Item& it : items) {
+    if (it.index < 0 && rendersPhotos(kind)) {
+      const auto quads = billboardQuads(*billboards_, config_.actor_variant, actor, kind, eye);
+      double width_m = 0;
+      for (const BillboardQuad& q : quads)
+        width_m = std::max(width_m, (q.corners_W[1] - q.corners_W[0]).norm());
+      drawShadow(bgr, model_, T_C_W, placeFigure(actor, kind).t_W_A,
+                 std::clamp(0.35 * width_m, 0.25, 1.2), config_.sun_W, config_.near_plane_m,
+                 shadow_scratch_);
+      for (const BillboardQuad& q : quads)
+        drawBillboard(bgr, model_, T_C_W, q, config_.near_plane_m, config_.sun_W,
+                      config_.haze_distance_m, warp_scratch_);
+      continue;
+    }
     if (it.index < 0) {
       const PlacedFigure fig = placeFigure(actor, kind);
       faces.clear();
       for (const auto& part : fig.parts) partGeometry(fig, part, &faces, eye, &P, nullptr);
-      std::stable_sort(faces.begin(), faces.end(), [](const Face& a, const Face& b) { return a.depth > b.depth; });
+      std::stable_sort(faces.begin(), faces.end(),
+                       [](const Face& a, const Face& b) { return a.depth > b.depth; });
       for (const Face& f : faces) P.polygon(f.pts.data(), f.n, f.colour);
       continue;
     }
@@ -561,8 +767,8 @@ void CameraSimulator::render(const Eigen::Isometry3d& T_W_C, const ActorState& a
   if (truth) *truth = computeTruth(T_W_C, actor, kind);
 }
 
-CameraFrame CameraSimulator::render(const Eigen::Isometry3d& T_W_C, const ActorState& actor, ActorKind kind,
-                                    double timestamp) {
+CameraFrame CameraSimulator::render(const Eigen::Isometry3d& T_W_C, const ActorState& actor,
+                                    ActorKind kind, double timestamp) {
   CameraFrame f;
   f.timestamp = timestamp;
   f.T_W_C = T_W_C;
@@ -570,11 +776,13 @@ CameraFrame CameraSimulator::render(const Eigen::Isometry3d& T_W_C, const ActorS
   return f;
 }
 
-ActorCrop CameraSimulator::renderActorCrop(ActorKind kind, double heading_image_rad, double elevation_rad,
-                                           double distance_m, int size_px, std::mt19937_64& rng,
-                                           const World* background) {
-  if (!(distance_m > 1) || size_px < 8 || !std::isfinite(heading_image_rad) || !std::isfinite(elevation_rad))
-    throw std::invalid_argument("renderActorCrop: needs distance_m > 1, size_px >= 8 and finite angles");
+ActorCrop CameraSimulator::renderActorCrop(ActorKind kind, double heading_image_rad,
+                                           double elevation_rad, double distance_m, int size_px,
+                                           std::mt19937_64& rng, const World* background) {
+  if (!(distance_m > 1) || size_px < 8 || !std::isfinite(heading_image_rad) ||
+      !std::isfinite(elevation_rad))
+    throw std::invalid_argument(
+        "renderActorCrop: needs distance_m > 1, size_px >= 8 and finite angles");
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   const World empty;
   const World& world = background ? *background : empty;
@@ -583,6 +791,7 @@ ActorCrop CameraSimulator::renderActorCrop(ActorKind kind, double heading_image_
   const CameraModel K = CameraModel::fromHorizontalFov(frame_px, frame_px, 40 * M_PI / 180);
   Config cfg;
   cfg.seed = rng();
+  cfg.photo_actor = false;  // heading-network crops keep the procedural figure (its labels' look)
   CameraSimulator cam(K, world, cfg);
   ActorState actor;
   const double centre_h = kind == ActorKind::kCar ? 0.75 : 1.0;
@@ -590,8 +799,9 @@ ActorCrop CameraSimulator::renderActorCrop(ActorKind kind, double heading_image_
   actor.gait_phase_rad = 2 * M_PI * unit(rng);
   const double view_yaw = 2 * M_PI * unit(rng);  // camera yaw in W, random
   const double el = std::clamp(elevation_rad, -0.3, 1.45);
-  const Vec3 eye = actor.position_W - distance_m * Vec3(std::cos(el) * std::cos(view_yaw),
-                                                       std::cos(el) * std::sin(view_yaw), -std::sin(el));
+  const Vec3 eye =
+      actor.position_W - distance_m * Vec3(std::cos(el) * std::cos(view_yaw),
+                                           std::cos(el) * std::sin(view_yaw), -std::sin(el));
   const Eigen::Isometry3d T_W_C = lookAt(eye, actor.position_W);
   actor.yaw_rad = wrapAngle(heading_image_rad + cameraYaw(T_W_C.linear()));
   cv::Mat frame;
@@ -612,7 +822,8 @@ ActorCrop CameraSimulator::renderActorCrop(ActorKind kind, double heading_image_
   const cv::Rect safe = roi & cv::Rect(0, 0, padded.cols, padded.rows);
   cv::resize(padded(safe), out.bgr, cv::Size(size_px, size_px), 0, 0, cv::INTER_AREA);
   const double s = size_px / static_cast<double>(safe.width);
-  out.box_px = cv::Rect2d((box.x + border - safe.x) * s, (box.y + border - safe.y) * s, box.width * s, box.height * s);
+  out.box_px = cv::Rect2d((box.x + border - safe.x) * s, (box.y + border - safe.y) * s,
+                          box.width * s, box.height * s);
   return out;
 }
 

@@ -67,6 +67,9 @@ TEST(Camera, RenderedFrameShowsTheActorInsideItsBox) {
   const World w(scene());
   CameraSimulator::Config cfg;
   cfg.pixel_noise = 0;
+  // The procedural figure (the photo actor, with its ground shadow outside the box, is
+  // checked in photo_actor_test.cpp).
+  cfg.photo_actor = false;
   CameraSimulator cam(camera(), w, cfg);
   const ActorState a = actorAt({0, 0, 1}, 0.0);
   const Eigen::Isometry3d T = CameraSimulator::lookAt({0, 8, 3.7}, a.position_W);

@@ -4,8 +4,10 @@
 /// the simulated detector need (box, visibility, image-space heading).
 
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <random>
+#include <string>
 
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
@@ -15,6 +17,10 @@
 #include "cinepilot/sim/world.hpp"
 
 namespace cinepilot::sim {
+
+namespace detail {
+class ActorBillboards;
+}
 
 /// Truth for one camera frame.
 struct CameraTruth {
@@ -48,15 +54,17 @@ struct CameraFrame {
 
 /// One crop for heading-network datasets (see `CameraSimulator::renderActorCrop`).
 struct ActorCrop {
-  cv::Mat bgr;                    ///< size_px x size_px
-  double heading_image_rad = 0;   ///< label: image-space heading as defined in CameraTruth
-  cv::Rect2d box_px;              ///< the actor's box inside the crop
+  cv::Mat bgr;                   ///< size_px x size_px
+  double heading_image_rad = 0;  ///< label: image-space heading as defined in CameraTruth
+  cv::Rect2d box_px;             ///< the actor's box inside the crop
 };
 
 /// Rasterising renderer (no per-pixel ray casting): per-pixel sky and ground (2 m checker
-/// plus 0.5 m noise tiles, fading with distance and haze), then obstacles and the actor as
-/// shaded convex polygons drawn far to near (painter's order by each object's nearest-surface
-/// distance; the actor's faces are sorted among themselves), clipped at a near plane.
+/// plus 0.5 m noise tiles, fading with distance and haze), then obstacles and the actor drawn
+/// far to near (painter's order by each object's nearest-surface distance), clipped at a near
+/// plane. The actor is drawn as billboards cut from real photographs (Config::photo_actor,
+/// see docs/sim.md) so that a real COCO detector recognises it, or, when those cut-outs are
+/// not installed, as a procedural figure of shaded boxes (faces sorted among themselves).
 /// Trunks/poles are 12-sided prisms, spheres their silhouette disc with a highlight, boxes
 /// their visible faces, wires anti-aliased lines at least 1 px wide. The pinhole model is
 /// used; a CameraModel with non-zero distortion is rejected (std::invalid_argument).
@@ -69,15 +77,24 @@ class CameraSimulator {
   struct Config {
     double max_draw_distance_m = 250;  ///< objects farther than this are not drawn
     double near_plane_m = 0.1;
-    double checker_m = 2.0;            ///< ground checker square side
-    double haze_distance_m = 220;      ///< e-folding distance of the haze
+    double checker_m = 2.0;                                    ///< ground checker square side
+    double haze_distance_m = 220;                              ///< e-folding distance of the haze
     Eigen::Vector3d sun_W = Eigen::Vector3d(0.45, 0.3, 0.84);  ///< towards the sun
-    double pixel_noise = 2.0;          ///< std-dev of additive per-pixel noise [grey levels]; 0 = off
-    std::uint64_t seed = 5;            ///< pixel noise seed
-    int ground_subsample = 2;          ///< sky/ground drawn at 1/n resolution, then upscaled
+    double pixel_noise = 2.0;  ///< std-dev of additive per-pixel noise [grey levels]; 0 = off
+    std::uint64_t seed = 5;    ///< pixel noise seed
+    int ground_subsample = 2;  ///< sky/ground drawn at 1/n resolution, then upscaled
+    /// Draw the actor as billboards cut from real photos (written by
+    /// tools/sim_assets/prepare_actor_assets.py, which tools/setup.sh runs). When the directory
+    /// holds no usable cut-outs the procedural figure is drawn and a warning says why.
+    bool photo_actor = true;
+    /// Where the cut-outs and their `actors.txt` are; relative paths are relative to the
+    /// working directory (like the detector model's default path).
+    std::string actor_assets_dir = "models/sim_assets";
+    unsigned actor_variant = 0;  ///< which cut-out among several showing the same side
   };
 
-  CameraSimulator(const CameraModel& model, const World& world) : CameraSimulator(model, world, Config{}) {}
+  CameraSimulator(const CameraModel& model, const World& world)
+      : CameraSimulator(model, world, Config{}) {}
   CameraSimulator(const CameraModel& model, const World& world, const Config& config);
 
   /// Renders the frame seen from T_W_C (the camera's optical frame C in W, e.g.
@@ -91,9 +108,15 @@ class CameraSimulator {
               CameraTruth* truth);
 
   /// Truth only (no pixels): the box, visibility and heading of `render`.
-  CameraTruth computeTruth(const Eigen::Isometry3d& T_W_C, const ActorState& actor, ActorKind kind) const;
+  CameraTruth computeTruth(const Eigen::Isometry3d& T_W_C, const ActorState& actor,
+                           ActorKind kind) const;
 
   const CameraModel& model() const { return model_; }
+
+  /// True when an actor of `kind` is drawn from photo cut-outs (else the procedural figure).
+  bool rendersPhotos(ActorKind kind) const;
+  /// Why the photo cut-outs are not used ("" when they are, or when photo_actor is off).
+  const std::string& photoStatus() const { return photo_status_; }
 
   /// Image-space heading and camera yaw for a camera orientation (see CameraTruth).
   static double cameraYaw(const Eigen::Matrix3d& R_W_C);
@@ -118,8 +141,11 @@ class CameraSimulator {
   const World& world_;
   Config config_;
   std::mt19937_64 rng_;
-  cv::Mat noise_;         // pixel noise texture
-  cv::Mat ground_small_;  // scratch
+  cv::Mat noise_;                                              // pixel noise texture
+  cv::Mat ground_small_;                                       // scratch
+  std::shared_ptr<const detail::ActorBillboards> billboards_;  // null: procedural figure
+  std::string photo_status_;
+  cv::Mat warp_scratch_, shadow_scratch_;
 };
 
 }  // namespace cinepilot::sim

@@ -75,6 +75,8 @@ class SimulatedWorld {
 
   /// The camera model the renderer uses (pinhole, the scenario's size and field of view).
   const CameraModel& cameraModel() const { return camera_model_; }
+  /// The camera renderer (e.g. whether it draws the actor from photos).
+  const CameraSimulator& cameraSimulator() const { return camera_sim_; }
 
   // ---- the truth channel ---------------------------------------------------------------
   const Scenario& scenario() const { return scenario_; }
