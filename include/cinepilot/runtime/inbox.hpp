@@ -107,6 +107,7 @@ void consume(Inbox<T, kPolicy>& inbox, const std::atomic<bool>& stop, bool lates
       if (auto msg = inbox.ring().popLatest(&skip)) {
         if (skipped != nullptr && skip > 0) skipped->fetch_add(skip);
         fn(*msg);
+        msg.reset();  // release what the message holds (maps) before the producer sees idle
         inbox.markDone(skip + 1);
         worked = true;
       }
@@ -114,6 +115,7 @@ void consume(Inbox<T, kPolicy>& inbox, const std::atomic<bool>& stop, bool lates
       T msg;
       if (inbox.ring().tryPop(&msg)) {
         fn(msg);
+        msg = T{};  // release what the message holds before the producer sees idle
         inbox.markDone(1);
         worked = true;
       }
