@@ -359,6 +359,66 @@ void partGeometry(const PlacedFigure& fig, const detail::FigurePart& part, std::
   }
 }
 
+// ---- Ground texture ------------------------------------------------------------------------
+
+constexpr int kGrassTexels = 1024;         // texture side [texels], a power of two
+constexpr double kGrassTexelM = 1.0 / 16;  // [m] per texel of level 0: the tile is 64 m wide
+
+/// Tileable value noise in [0, 1] with `cells` lattice cells across the texture (smoothstep
+/// interpolation, lattice values from hash2 with `salt`).
+float tileNoise(int x, int y, int cells, int salt) {
+  const float cell = static_cast<float>(kGrassTexels) / cells;
+  const float fx = x / cell, fy = y / cell;
+  const int ix = static_cast<int>(fx), iy = static_cast<int>(fy);
+  float tx = fx - ix, ty = fy - iy;
+  tx = tx * tx * (3 - 2 * tx);
+  ty = ty * ty * (3 - 2 * ty);
+  auto v = [&](int a, int b) {
+    return static_cast<float>(hash2((a % cells) + salt * 7919, (b % cells) - salt * 104729) &
+                              1023) /
+           1023.0f;
+  };
+  const float a = v(ix, iy) + (v(ix + 1, iy) - v(ix, iy)) * tx;
+  const float b = v(ix, iy + 1) + (v(ix + 1, iy + 1) - v(ix, iy + 1)) * tx;
+  return a + (b - a) * ty;
+}
+
+/// A meadow: lush and dry grass in patches of a few metres, darker tufts at 0.5-1 m, blades
+/// and soil specks at texel scale, plus bare-earth spots; then its mip pyramid (exact 2 x 2
+/// means, so every level tiles). Computed once: an immutable table, like a lookup table.
+const std::vector<cv::Mat>& grassTexture() {
+  static const std::vector<cv::Mat> levels = [] {
+    cv::Mat tex(kGrassTexels, kGrassTexels, CV_8UC3);
+    const float lush[3] = {48, 118, 58}, dry[3] = {72, 150, 128}, soil[3] = {62, 98, 120};
+    for (int y = 0; y < kGrassTexels; ++y) {
+      cv::Vec3b* row = tex.ptr<cv::Vec3b>(y);
+      for (int x = 0; x < kGrassTexels; ++x) {
+        const float patch =
+            0.6f * tileNoise(x, y, 8, 1) + 0.4f * tileNoise(x, y, 32, 2);  // 8 m, 2 m
+        const float dryness = std::clamp((patch - 0.35f) * 2.2f, 0.0f, 1.0f);
+        const float tuft = tileNoise(x, y, 96, 3);  // ~0.7 m
+        const float earth = std::clamp((tileNoise(x, y, 24, 4) - 0.78f) * 6.0f, 0.0f, 1.0f);
+        const float blade = static_cast<float>(hash2(x * 3 + 11, y * 5 - 7) & 255) / 255.0f;
+        const float shade = 0.78f + 0.3f * tuft + 0.22f * (blade - 0.5f);
+        for (int c = 0; c < 3; ++c) {
+          float g = lush[c] + (dry[c] - lush[c]) * dryness;
+          g += (soil[c] - g) * earth * (0.6f + 0.4f * blade);
+          row[x][c] = cv::saturate_cast<uchar>(g * shade);
+        }
+      }
+    }
+    std::vector<cv::Mat> out{tex};
+    while (out.back().cols > 1) {
+      cv::Mat half;
+      cv::resize(out.back(), half, cv::Size(out.back().cols / 2, out.back().rows / 2), 0, 0,
+                 cv::INTER_AREA);
+      out.push_back(half);
+    }
+    return out;
+  }();
+  return levels;
+}
+
 // ---- Photo billboards ------------------------------------------------------------------------
 
 /// One billboard in W: corners top-left, top-right, bottom-right, bottom-left as seen from the
@@ -627,6 +687,9 @@ void CameraSimulator::drawGround(const Eigen::Isometry3d& T_W_C, cv::Mat& out) {
   const float haze[3] = {215, 205, 190};
   const float sky_h[3] = {235, 222, 200}, sky_z[3] = {205, 140, 70};
   const float grass_a[3] = {62, 150, 92}, grass_b[3] = {50, 122, 74};
+  const std::vector<cv::Mat>* grass = config_.grass_texture ? &grassTexture() : nullptr;
+  const int max_level = grass ? static_cast<int>(grass->size()) - 1 : 0;
+  const float inv_texel = static_cast<float>(1.0 / kGrassTexelM);
   // floor() without a libm call (the x86-64 baseline has no SSE4.1 round instruction).
   auto ifloor = [](float x) {
     const int i = static_cast<int>(x);
@@ -646,13 +709,41 @@ void CameraSimulator::drawGround(const Eigen::Isometry3d& T_W_C, cv::Mat& out) {
         const float dist = t * dn;
         // Ground footprint of one pixel [m]: blends texture out before it aliases.
         const float footprint = dist * dn / (fx * -dz);
+        const float hz = dist / (dist + haze_m);  // haze share, 0 near .. 1 at the horizon
+        if (grass) {
+          // The mip level whose texel is about the footprint, sampled bilinearly.
+          int level = 0;
+          std::frexp(std::max(footprint * inv_texel, 1.0f), &level);
+          level = std::min(level - 1, max_level);
+          const cv::Mat& L = grass->at(static_cast<size_t>(level));
+          const int mask = L.cols - 1;
+          const float scale = inv_texel / static_cast<float>(1 << level);
+          const float tu = gx * scale - 0.5f, tv = gy * scale - 0.5f;
+          const int iu = ifloor(tu), iv = ifloor(tv);
+          const float fu = tu - iu, fv = tv - iv;
+          const uchar* r0 = L.ptr<uchar>(iv & mask);
+          const uchar* r1 = L.ptr<uchar>((iv + 1) & mask);
+          const int a = 3 * (iu & mask), b = 3 * ((iu + 1) & mask);
+          float g[3];
+          for (int c = 0; c < 3; ++c) {
+            const float top = r0[a + c] + (r0[b + c] - r0[a + c]) * fu;
+            const float bot = r1[a + c] + (r1[b + c] - r1[a + c]) * fu;
+            g[c] = top + (bot - top) * fv;
+          }
+          c0 = g[0] + (haze[0] - g[0]) * hz;
+          c1 = g[1] + (haze[1] - g[1]) * hz;
+          c2 = g[2] + (haze[2] - g[2]) * hz;
+          row[3 * u + 0] = static_cast<uchar>(std::clamp(c0, 0.0f, 255.0f));
+          row[3 * u + 1] = static_cast<uchar>(std::clamp(c1, 0.0f, 255.0f));
+          row[3 * u + 2] = static_cast<uchar>(std::clamp(c2, 0.0f, 255.0f));
+          continue;
+        }
         const int ix = ifloor(gx * inv_checker), iy = ifloor(gy * inv_checker);
         const float checker_w = std::clamp(1.5f - footprint * 1.5f, 0.0f, 1.0f);
         const float noise_w = std::clamp(1.5f - footprint * 4.0f, 0.0f, 1.0f);
         const float mix = ((ix + iy) & 1) ? 0.5f + 0.5f * checker_w : 0.5f - 0.5f * checker_w;
         const uint32_t h = hash2(ifloor(gx * 2.0f), ifloor(gy * 2.0f));
         const float n = (static_cast<float>(h & 255) * (1.0f / 255.0f) - 0.5f) * 28.0f * noise_w;
-        const float hz = dist / (dist + haze_m);  // haze share, 0 near .. 1 at the horizon
         const float g0 = grass_a[0] + (grass_b[0] - grass_a[0]) * mix + n;
         const float g1 = grass_a[1] + (grass_b[1] - grass_a[1]) * mix + n;
         const float g2 = grass_a[2] + (grass_b[2] - grass_a[2]) * mix + n;

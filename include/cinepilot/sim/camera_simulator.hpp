@@ -77,6 +77,9 @@ class CameraSimulator {
   struct Config {
     double max_draw_distance_m = 250;  ///< objects farther than this are not drawn
     double near_plane_m = 0.1;
+    /// Ground: a procedural meadow texture (grass patches, tufts, bare earth; 64 m tile,
+    /// mip-mapped) when true, else the older 2 m checker of two greens with 0.5 m noise tiles.
+    bool grass_texture = true;
     double checker_m = 2.0;                                    ///< ground checker square side
     double haze_distance_m = 220;                              ///< e-folding distance of the haze
     Eigen::Vector3d sun_W = Eigen::Vector3d(0.45, 0.3, 0.84);  ///< towards the sun
