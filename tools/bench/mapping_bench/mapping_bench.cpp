@@ -166,6 +166,10 @@ int main(int argc, char** argv) {
   app.add_flag("--full-change-lists", compact_changes_off,
                "phase 1: the grid reports the Unknown neighbours of freed voxels itself (report_unknown_neighbours = true)");
   app.add_option("--backlog-share", backlog_share, "UpdateBudget::backlog_share (0..1)");
+  double truncation_m = cm::MappingConfig{}.truncation_m;
+  app.add_option("--truncation", truncation_m,
+                 "signed-distance truncation [m] (default 5, as mapping.truncation_m)")
+      ->check(CLI::PositiveNumber);
   CLI11_PARSE(app, argc, argv);
   if (budget_voxels == 0) {
     budget_voxels = std::size_t(std::llround(150000.0 / resolution_m));
@@ -173,6 +177,7 @@ int main(int argc, char** argv) {
 
   cm::MappingConfig config;  // defaults: 250 x 250 x 100 m, 5 m truncation
   config.grid.resolution = resolution_m;
+  config.truncation_m = truncation_m;
   config.grid.size = Eigen::Vector3i(int(std::lround(250 / resolution_m)), int(std::lround(250 / resolution_m)),
                                      int(std::lround(100 / resolution_m)));
   if (const std::string e = config.validate(); !e.empty()) {
