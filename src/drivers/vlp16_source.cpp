@@ -1,5 +1,6 @@
 #include "cinepilot/drivers/vlp16_source.hpp"
 
+#include <algorithm>
 #include <filesystem>
 #include <stdexcept>
 #include <thread>
@@ -67,9 +68,14 @@ void Vlp16ScanSource::handlePayload(const std::uint8_t* data, std::size_t size,
   // Revolutions closed by this packet belong to the clock mapping in force before it.
   for (const Vlp16Revolution& revolution : done_scratch_) {
     ready_.push_back(toLidarScan(revolution, offset_s_.value_or(0.0)));
+    latest_stamp_s_ =
+        std::max(latest_stamp_s_.value_or(ready_.back().timestamp), ready_.back().timestamp);
   }
   if (kind != Vlp16PacketKind::kData) {
-    if (tap_) tap_(host_time_s && receiver_ ? *host_time_s : (ready_.empty() ? 0.0 : ready_.back().timestamp), data, size);
+    if (tap_)
+      tap_(host_time_s && receiver_ ? *host_time_s
+                                    : (ready_.empty() ? 0.0 : ready_.back().timestamp),
+           data, size);
     return;
   }
   const bool clock_jumped = decoder_.counters().time_jumps != jumps_before;
@@ -82,6 +88,15 @@ void Vlp16ScanSource::handlePayload(const std::uint8_t* data, std::size_t size,
     double anchor_s = options_.start_offset_s;
     if (host_time_s && first_capture_time_s_) anchor_s += *host_time_s - *first_capture_time_s_;
     offset_s_ = anchor_s - *decoder_.lastPacketStartTime();
+    // After a clock jump the anchor (capture time, or start_offset_s for a raw file) can lie
+    // before scans already queued: in a pcap whose packets were all captured within one
+    // millisecond, a packet overlapping its predecessor's firings mapped the next revolution
+    // 9 ms before the previous one (fuzz_pcap_reader finding); a raw file's restarted at
+    // start_offset_s. The stream must stay time-ordered, so the packet starts no earlier than
+    // the latest scan.
+    if (clock_jumped && latest_stamp_s_) {
+      offset_s_ = std::max(*offset_s_, *latest_stamp_s_ - *decoder_.lastPacketStartTime());
+    }
   }
   if (tap_) tap_(*decoder_.lastPacketStartTime() + offset_s_.value_or(0.0), data, size);
 }
@@ -93,6 +108,8 @@ void Vlp16ScanSource::fillQueue() {
       file_ended_ = true;
       if (std::optional<Vlp16Revolution> last = decoder_.flush()) {
         ready_.push_back(toLidarScan(*last, offset_s_.value_or(0.0)));
+        latest_stamp_s_ =
+            std::max(latest_stamp_s_.value_or(ready_.back().timestamp), ready_.back().timestamp);
       }
       break;
     }

@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <thread>
 
@@ -171,6 +172,41 @@ TEST(Vlp16Source, RawFileFromPacketStamps) {
   }
   ASSERT_TRUE(first_packet_s);
   EXPECT_NEAR(previous_end - 3.0, points.back().time_s - *first_packet_s, 1e-6);
+}
+
+// Regression for a fuzz_pcap_reader finding: a sensor stamp that steps back closes the
+// revolution and re-anchors the file's clock; the re-anchored scan must not be stamped before
+// the one already delivered (a raw file re-anchored to start_offset_s, a pcap to a capture
+// time within the same millisecond, both went back in time).
+TEST(Vlp16Source, ClockStepBackKeepsScansInTimeOrder) {
+  const std::string path =
+      (std::filesystem::temp_directory_path() / "cinepilot-vlp16-step-back.bin").string();
+  {
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    // Two packets 1327 us apart, then one stamped 4 ms before the second.
+    const std::uint32_t stamps_us[] = {1'000'000U, 1'001'327U, 997'327U};
+    int azimuth = 100;
+    for (std::uint32_t stamp : stamps_us) {
+      PacketBuilder p(stamp);
+      p.azimuths(azimuth, 40).allChannels(2500);
+      azimuth += 480;
+      const auto bytes = p.vec();
+      out.write(reinterpret_cast<const char*>(bytes.data()),
+                static_cast<std::streamsize>(bytes.size()));
+    }
+  }
+  SourceOptions options;
+  options.start_offset_s = 5.0;
+  auto source = makeVlp16Source("vlp16:raw://" + path, {}, options);
+  auto first = source->next(0);
+  auto second = source->next(0);
+  ASSERT_TRUE(first && second);
+  EXPECT_FALSE(source->next(0));
+  EXPECT_NEAR(first->timestamp_sample, 5.0, 1e-3);
+  EXPECT_GE(second->timestamp_sample, first->timestamp);
+  EXPECT_GE(second->timestamp, first->timestamp);
+  EXPECT_EQ(static_cast<const Vlp16ScanSource&>(*source).decoderCounters().time_jumps, 1u);
+  std::filesystem::remove(path);
 }
 
 TEST(Vlp16Source, PacedFileWaitsForTheStamp) {

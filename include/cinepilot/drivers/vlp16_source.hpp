@@ -105,6 +105,9 @@ class Vlp16ScanSource final : public ScanSource {
   bool file_ended_ = false;
   std::optional<double> first_capture_time_s_;
   std::optional<double> offset_s_;
+  // The latest scan stamp queued so far: a file's clock re-anchored after a sensor clock
+  // jump never maps a scan before one already delivered (Source<T> is time-ordered).
+  std::optional<double> latest_stamp_s_;
   std::deque<LidarScan> ready_;
   std::vector<Vlp16Revolution> done_scratch_;
   std::uint64_t messages_ = 0;
