@@ -12,6 +12,7 @@
 #include "cinepilot/control/dji_vehicle.hpp"
 #include "cinepilot/control/fixed_pose_flight.hpp"
 #include "cinepilot/core/log.hpp"
+#include "cinepilot/drivers/camera_calibration.hpp"
 #include "cinepilot/drivers/vlp16_source.hpp"
 #include "cinepilot/runtime/systemd_notify.hpp"
 #include "cinepilot/sim/simulated_world.hpp"
@@ -155,6 +156,11 @@ void RunOptions::validate() const {
   }
   if (out_dir.empty()) bad("--out must not be empty");
   if (record_lossless && record_path.empty()) bad("--record-lossless needs --record PATH.bag");
+  if (record_images != "auto" && record_images != "raw" && record_images != "png" && record_images != "jpeg")
+    bad("--record-images must be auto, raw, png or jpeg, got '" + record_images + "'");
+  if (record_images != "auto" && record_path.empty()) bad("--record-images needs --record PATH.bag");
+  if (record_lossless && record_images != "auto" && record_images != "png")
+    bad("--record-lossless (png) contradicts --record-images " + record_images);
   for (const std::string& f : faults) {
     const runtime::Fault fault = runtime::parseFault(f);  // throws with the reason
     if (fault.type == runtime::FaultType::kActorHidden && !simulated()) {
@@ -442,7 +448,21 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
   if (!options.record_path.empty()) {
     record::RecorderConfig rc;
     rc.T_B_L = config.mapping.T_B_L();
-    rc.lossless_images = options.record_lossless;
+    // Lock-step: lossless raw frames (the tracker runs on the pixels: a JPEG round trip
+    // changes them and the replay then drifts from the run) at the lowest writer cost. Real
+    // time: JPEG, a flight's bandwidth (a real-time run is not reproducible bit for bit anyway).
+    const std::string images = options.record_lossless     ? "png"
+                               : options.record_images == "auto" ? (options.realtime ? "jpeg" : "raw")
+                                                                 : options.record_images;
+    rc.image_format = images == "png"    ? record::ImageFormat::kPng
+                      : images == "jpeg" ? record::ImageFormat::kJpeg
+                                         : record::ImageFormat::kRaw;
+    // A real camera: its mount from the `camera:` section (the simulator's is the default).
+    std::optional<drivers::CameraCalibration> real_camera;
+    if (!p.world && !p.replay) {
+      real_camera = drivers::cameraCalibrationFromYaml(config.camera_yaml);
+      rc.T_G_C = real_camera->T_G_C();
+    }
     // Lock-step runs are recorded completely (the run waits for the writer); in real time a
     // full queue drops and counts, and the count is in the report.
     rc.block_when_full = !options.realtime;
@@ -464,6 +484,13 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
       });
     } else if (p.replay && p.replay->cameraModel()) {
       p.recorder->setCameraModel(*p.replay->cameraModel());
+    } else if (real_camera) {
+      // camera_info for the frames as captured (distorted): the `camera:` calibration, or the
+      // 80-degree pinhole at the stream's size, exactly what the vision stage resolves.
+      p.recorder->setCameraModelProvider([cal = *real_camera](int width, int height) {
+        return std::optional<CameraModel>(
+            drivers::resolveCameraCalibration(cal, width, height).calibration.distortedModel());
+      });
     }
     // A VLP-16 source also records its raw packets, so the decoder can be re-run on the bag.
     if (auto* vlp = dynamic_cast<drivers::Vlp16ScanSource*>(p.lidar)) {

@@ -80,8 +80,11 @@ int main(int argc, char** argv) {
   cli.add_option("--record", opt.record_path,
                  "record the flight as a ROS 1 bag (inputs, outputs, TF; truth in simulation; "
                  "docs/recording.md)");
-  cli.add_flag("--record-lossless", opt.record_lossless,
-               "PNG frames in the recording, so a lock-step replay reproduces the run bit for bit");
+  cli.add_option("--record-images", opt.record_images,
+                 "camera frames in the recording: auto (raw in lock-step: a replay reproduces the "
+                 "run bit for bit; jpeg in real time) | raw | png | jpeg (lossy, 20x smaller)")
+      ->capture_default_str();
+  cli.add_flag("--record-lossless", opt.record_lossless, "the same as --record-images png");
   cli.add_option("--replay", opt.replay_path,
                  "replay a bag as the LiDAR, camera and vehicle (config section replay: maps "
                  "other topic names and types)")

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <cstring>
 #include <deque>
 #include <functional>
 #include <mutex>
@@ -19,6 +20,7 @@
 #include <rosbag/bag.h>
 #include <rosbag/exceptions.h>
 #include <sensor_msgs/CompressedImage.h>
+#include <sensor_msgs/Image.h>
 #include <std_msgs/Float64MultiArray.h>
 #include <std_msgs/String.h>
 #include <std_msgs/UInt8MultiArray.h>
@@ -32,9 +34,36 @@
 
 namespace cinepilot::record {
 
+const char* imageFormatName(ImageFormat format) {
+  switch (format) {
+    case ImageFormat::kRaw: return "raw";
+    case ImageFormat::kPng: return "png";
+    case ImageFormat::kJpeg: return "jpeg";
+  }
+  return "?";
+}
+
 namespace {
 
 using detail::rosTime;
+
+// The occupied voxel centres of a grid, in GridSpec index order (the same list as
+// MappingStage::occupiedCentres). Reads the stored bytes in place, which is several times
+// faster than a state() lookup per voxel.
+std::vector<Eigen::Vector3d> occupiedCentres(const mapping::OccupancyGrid& grid) {
+  const mapping::GridSpec& spec = grid.spec();
+  std::vector<Eigen::Vector3d> out;
+  for (int k = 0; k < spec.size.z(); ++k) {
+    for (int j = 0; j < spec.size.y(); ++j) {
+      for (int i = 0; i < spec.size.x(); ++i) {
+        const Eigen::Vector3i v(i, j, k);
+        const std::uint8_t value = grid.valueAtStorage(grid.storageIndex(v));
+        if (grid.stateOfValue(value) == mapping::VoxelState::Occupied) out.push_back(spec.centre(v));
+      }
+    }
+  }
+  return out;
+}
 
 std::vector<double> isometryRowMajor(const Eigen::Isometry3d& T) {
   std::vector<double> v;
@@ -100,7 +129,10 @@ struct BagRecorder::Impl {
   bool open = false;
   bool stopping = false;
   std::string last_error;
-  std::optional<CameraModel> camera;
+  BagRecorder::CameraModelProvider camera_provider;
+  // Writer thread only: the model for the last frame size seen.
+  int camera_width = -1, camera_height = -1;
+  std::optional<CameraModel> camera_for_size;
   double last_map_stamp = -std::numeric_limits<double>::infinity();
   std::thread writer;
   std::mutex close_mutex;  // serialises close()
@@ -160,13 +192,39 @@ struct BagRecorder::Impl {
     }
   }
 
+  // Writer thread: the camera model for frames of this size (the provider is asked once per
+  // size, not per frame).
+  std::optional<CameraModel> cameraModelFor(int width, int height) {
+    BagRecorder::CameraModelProvider provider;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (width == camera_width && height == camera_height) return camera_for_size;
+      provider = camera_provider;
+      camera_width = width;
+      camera_height = height;
+    }
+    std::optional<CameraModel> model;
+    if (provider) {
+      try {
+        model = provider(width, height);
+      } catch (const std::exception& e) {
+        fail(std::string("camera model: ") + e.what());
+      }
+    }
+    std::lock_guard<std::mutex> lock(mutex);
+    camera_for_size = model;
+    return model;
+  }
+
   void writeHeaderMessages() {
     nlohmann::json meta;
     meta["format"] = "cinepilot-bag";
     meta["version"] = 1;
     meta["epoch_offset_ns"] = epoch_ns;
-    meta["lossless_images"] = config.lossless_images;
-    meta["image_format"] = config.lossless_images ? "png" : "jpeg";
+    meta["lossless_images"] = config.image_format != ImageFormat::kJpeg;
+    meta["image_format"] = imageFormatName(config.image_format);
+    meta["image_topic"] = config.image_format == ImageFormat::kRaw ? topics::kCameraImageRaw
+                                                                     : topics::kCameraImage;
     meta["T_B_L"] = isometryRowMajor(config.T_B_L);
     meta["t_B_G_m"] = {config.t_B_G_m.x(), config.t_B_G_m.y(), config.t_B_G_m.z()};
     meta["T_G_C"] = isometryRowMajor(config.T_G_C);
@@ -271,8 +329,13 @@ bool BagRecorder::isOpen() const {
 }
 
 void BagRecorder::setCameraModel(const CameraModel& model) {
+  setCameraModelProvider([model](int, int) { return std::optional<CameraModel>(model); });
+}
+
+void BagRecorder::setCameraModelProvider(CameraModelProvider provider) {
   std::lock_guard<std::mutex> lock(impl_->mutex);
-  impl_->camera = model;
+  impl_->camera_provider = std::move(provider);
+  impl_->camera_width = impl_->camera_height = -1;  // re-ask at the next frame
 }
 
 void BagRecorder::onVehicleState(const VehicleState& state) {
@@ -332,11 +395,13 @@ void BagRecorder::onVehicleState(const VehicleState& state) {
 }
 
 void BagRecorder::onScan(const LidarScan& scan) {
-  // One copy, held by shared_ptr: capturing the scan by value would copy it again each time
-  // the job is moved (a captured const copy cannot be moved from).
-  auto copy = std::make_shared<const LidarScan>(scan);
-  impl_->push([copy](Impl& d) {
-    const LidarScan& scan = *copy;
+  onScan(std::make_shared<const LidarScan>(scan));
+}
+
+void BagRecorder::onScan(const std::shared_ptr<const LidarScan>& shared) {
+  if (!shared) return;
+  impl_->push([shared](Impl& d) {
+    const LidarScan& scan = *shared;
     // Bag time = revolution complete, header stamp = first point (per-point times after it).
     const ros::Time t = d.stamp(scan.timestamp);
     d.write(topics::kLidarPoints, t, detail::scanToCloud(scan, d.stamp(scan.timestamp_sample)));
@@ -354,37 +419,51 @@ void BagRecorder::onScan(const LidarScan& scan) {
 
 void BagRecorder::onFrame(const std::shared_ptr<const CameraImage>& image) {
   if (!image) return;
-  std::optional<CameraModel> camera;
-  {
-    std::lock_guard<std::mutex> lock(impl_->mutex);
-    camera = impl_->camera;
-  }
-  impl_->push([image, camera](Impl& d) {
+  impl_->push([image](Impl& d) {
     const ros::Time t = d.stamp(image->timestamp);
-    if (image->bgr.empty() || image->bgr.type() != CV_8UC3) {
+    const cv::Mat& bgr = image->bgr;
+    if (bgr.empty() || bgr.type() != CV_8UC3) {
       d.encode_errors.fetch_add(1, std::memory_order_relaxed);
       return;
     }
-    sensor_msgs::CompressedImage msg;
-    msg.header.stamp = t;
-    msg.header.frame_id = topics::kFrameCamera;
-    msg.header.seq = static_cast<std::uint32_t>(image->sequence);
-    bool ok = false;
-    if (d.config.lossless_images) {
-      msg.format = "png";
-      ok = cv::imencode(".png", image->bgr, msg.data,
-                        {cv::IMWRITE_PNG_COMPRESSION, d.config.png_compression});
+    std_msgs::Header header;
+    header.stamp = t;
+    header.frame_id = topics::kFrameCamera;
+    header.seq = static_cast<std::uint32_t>(image->sequence);
+    if (d.config.image_format == ImageFormat::kRaw) {
+      sensor_msgs::Image msg;
+      msg.header = header;
+      msg.height = static_cast<std::uint32_t>(bgr.rows);
+      msg.width = static_cast<std::uint32_t>(bgr.cols);
+      msg.encoding = "bgr8";
+      msg.is_bigendian = 0;
+      msg.step = static_cast<std::uint32_t>(bgr.cols * 3);
+      msg.data.resize(static_cast<std::size_t>(msg.step) * msg.height);
+      if (bgr.isContinuous()) {
+        std::memcpy(msg.data.data(), bgr.data, msg.data.size());
+      } else {
+        for (int r = 0; r < bgr.rows; ++r)
+          std::memcpy(msg.data.data() + static_cast<std::size_t>(r) * msg.step, bgr.ptr(r), msg.step);
+      }
+      d.write(topics::kCameraImageRaw, t, msg);
     } else {
-      msg.format = "jpeg";
-      ok = cv::imencode(".jpg", image->bgr, msg.data,
-                        {cv::IMWRITE_JPEG_QUALITY, d.config.jpeg_quality});
+      sensor_msgs::CompressedImage msg;
+      msg.header = header;
+      bool ok = false;
+      if (d.config.image_format == ImageFormat::kPng) {
+        msg.format = "png";
+        ok = cv::imencode(".png", bgr, msg.data, {cv::IMWRITE_PNG_COMPRESSION, d.config.png_compression});
+      } else {
+        msg.format = "jpeg";
+        ok = cv::imencode(".jpg", bgr, msg.data, {cv::IMWRITE_JPEG_QUALITY, d.config.jpeg_quality});
+      }
+      if (!ok) {
+        d.encode_errors.fetch_add(1, std::memory_order_relaxed);
+        return;
+      }
+      d.write(topics::kCameraImage, t, msg);
     }
-    if (!ok) {
-      d.encode_errors.fetch_add(1, std::memory_order_relaxed);
-      return;
-    }
-    d.write(topics::kCameraImage, t, msg);
-    if (camera)
+    if (const std::optional<CameraModel> camera = d.cameraModelFor(bgr.cols, bgr.rows))
       d.write(topics::kCameraInfo, t, detail::toCameraInfo(*camera, t, topics::kFrameCamera));
     std_msgs::Float64MultiArray exact;
     exact.layout.dim.resize(1);
@@ -493,12 +572,33 @@ void BagRecorder::onRawPacket(double stamp_s, const std::uint8_t* data, std::siz
   });
 }
 
+bool BagRecorder::wantsOccupancy(double stamp_s) const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->open && !impl_->stopping &&
+         stamp_s >= impl_->last_map_stamp + impl_->config.map_publish_period_s - 1e-9;
+}
+
+// Claims the map slot at `stamp_s` (false: too soon after the last one).
+static bool claimMapSlot(std::mutex& mutex, double& last_map_stamp, double period_s, double stamp_s) {
+  std::lock_guard<std::mutex> lock(mutex);
+  if (stamp_s < last_map_stamp + period_s - 1e-9) return false;
+  last_map_stamp = stamp_s;
+  return true;
+}
+
+void BagRecorder::onOccupancy(double stamp_s, const std::shared_ptr<const mapping::OccupancyGrid>& grid) {
+  if (!grid) return;
+  if (!claimMapSlot(impl_->mutex, impl_->last_map_stamp, impl_->config.map_publish_period_s, stamp_s))
+    return;
+  impl_->push([stamp_s, grid](Impl& d) {
+    const ros::Time t = d.stamp(stamp_s);
+    d.write(topics::kMapOccupied, t, detail::pointsToCloud(occupiedCentres(*grid), t, topics::kFrameWorld));
+  });
+}
+
 void BagRecorder::onOccupied(double stamp_s, const std::vector<Eigen::Vector3d>& centres_W) {
-  {
-    std::lock_guard<std::mutex> lock(impl_->mutex);
-    if (stamp_s < impl_->last_map_stamp + impl_->config.map_publish_period_s - 1e-9) return;
-    impl_->last_map_stamp = stamp_s;
-  }
+  if (!claimMapSlot(impl_->mutex, impl_->last_map_stamp, impl_->config.map_publish_period_s, stamp_s))
+    return;
   auto copy = std::make_shared<const std::vector<Eigen::Vector3d>>(centres_W);
   impl_->push([stamp_s, copy](Impl& d) {
     const ros::Time t = d.stamp(stamp_s);

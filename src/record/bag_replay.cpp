@@ -438,12 +438,19 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
     throw missing("LiDAR points",
                   "topic " + config.lidar_topic + " (" + kPointCloud2 + ") not found");
   }
-  if (has(config.camera_topic)) {
-    const std::string& t = types[config.camera_topic];
+  // A default cinepilot recording stores frames raw (sensor_msgs/Image) on
+  // /cinepilot/camera/image, a png or jpeg one on the compressed topic the config defaults to.
+  if (!has(config.camera_topic) && config.camera_topic == topics::kCameraImage &&
+      has(topics::kCameraImageRaw)) {
+    d->config.camera_topic = topics::kCameraImageRaw;
+  }
+  const std::string camera_topic = d->config.camera_topic;
+  if (has(camera_topic)) {
+    const std::string& t = types[camera_topic];
     const bool compressed = t == kCompressedImage, raw = t == kImage;
     if ((!compressed && !raw) || (config.camera_type == "compressed" && !compressed) ||
         (config.camera_type == "raw" && !raw)) {
-      throw wrongType(config.camera_topic, config.camera_type == "compressed"
+      throw wrongType(camera_topic, config.camera_type == "compressed"
                                                ? std::string(kCompressedImage)
                                            : config.camera_type == "raw"
                                                ? std::string(kImage)
@@ -451,10 +458,10 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
     }
     d->have_camera = true;
     d->camera_compressed = compressed;
-    d->frames = counts[config.camera_topic];
-    d->streams.push_back("camera: " + config.camera_topic + " (" + std::to_string(d->frames) + ")");
+    d->frames = counts[camera_topic];
+    d->streams.push_back("camera: " + camera_topic + " (" + std::to_string(d->frames) + ")");
   } else if (config.require_camera) {
-    throw missing("camera images", "topic " + config.camera_topic + " (" + kCompressedImage +
+    throw missing("camera images", "topic " + camera_topic + " (" + kCompressedImage +
                                        " or " + kImage + ") not found");
   }
 
@@ -588,9 +595,9 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
     if (d->have_lidar) firstHeader(config.lidar_topic, CloudTag{});
     if (d->have_camera) {
       if (d->camera_compressed)
-        firstHeader(config.camera_topic, CompressedTag{});
+        firstHeader(camera_topic, CompressedTag{});
       else
-        firstHeader(config.camera_topic, ImageTag{});
+        firstHeader(camera_topic, ImageTag{});
     }
     d->offset_ns = first == std::numeric_limits<std::int64_t>::max() ? 0 : first;
   }

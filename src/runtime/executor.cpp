@@ -183,7 +183,10 @@ RunResult Executor::run(PipelineParts& parts) {
   Snapshot<PlannedTrajectory> trajectory_snapshot;
   if (parts.fixed_map) map_snapshot.publish(parts.fixed_map);
 
-  Inbox<LidarScan, OverflowPolicy::kReject> scan_inbox(std::max<std::size_t>(cfg.scan_ring_capacity, 2));
+  // Scans travel by pointer too: the recorder (observer) keeps a reference to the very scan
+  // the mapping stage reads instead of copying ~0.5 MB on the driver thread.
+  Inbox<std::shared_ptr<const LidarScan>, OverflowPolicy::kReject> scan_inbox(
+      std::max<std::size_t>(cfg.scan_ring_capacity, 2));
   // Frames travel by pointer: cv::Mat's move is not noexcept, which the ring requires.
   Inbox<std::shared_ptr<CameraImage>, OverflowPolicy::kOverwriteOldest> frame_inbox(2);
   Inbox<Tick, OverflowPolicy::kOverwriteOldest> plan_inbox(2);
@@ -209,8 +212,9 @@ RunResult Executor::run(PipelineParts& parts) {
   double last_occupied_s = -1e300;
   std::thread mapping_thread([&] {
     nameThisThread("cp-mapping");
-    consume(scan_inbox, stop, false, nullptr, [&](LidarScan& scan) {
+    consume(scan_inbox, stop, false, nullptr, [&](std::shared_ptr<const LidarScan>& scan_ptr) {
       guarded("mapping", live_mapping, failure, wall, throw_mapping, [&] {
+        const LidarScan& scan = *scan_ptr;
         PoseBuffer history = poses.copy();
         if (realtime_) {
           // The revolution may end a few ms after the newest telemetry sample: wait for it
@@ -225,9 +229,13 @@ RunResult Executor::run(PipelineParts& parts) {
           }
         }
         MappingStage::Output out = parts.mapping->step(scan, history);
-        if (observer && out.record.registered && scan.timestamp - last_occupied_s >= 1.0) {
-          last_occupied_s = scan.timestamp;  // the recorder's occupied-voxel cloud, at 1 Hz
-          observer->onOccupied(scan.timestamp, parts.mapping->occupiedCentres());
+        if (observer && out.record.registered && scan.timestamp - last_occupied_s >= 1.0 &&
+            observer->wantsOccupancy(scan.timestamp)) {
+          // The recorder's occupied-voxel cloud, at 1 Hz: a copy of the grid here, the pass
+          // over every voxel on the recorder's thread (it took ~40 ms of this thread).
+          last_occupied_s = scan.timestamp;
+          observer->onOccupancy(scan.timestamp,
+                                std::make_shared<const mapping::OccupancyGrid>(parts.mapping->grid()));
         }
         if (out.snapshot && observer) observer->onMap(out.snapshot);
         if (out.snapshot && !parts.fixed_map) map_snapshot.publish(std::move(out.snapshot));
@@ -322,8 +330,9 @@ RunResult Executor::run(PipelineParts& parts) {
             if (observer) observer->onFrame(image);
             inbox.post(std::move(image));
           } else {
-            if (observer) observer->onScan(*msg);
-            inbox.post(std::move(*msg));
+            auto scan = std::make_shared<const LidarScan>(std::move(*msg));
+            if (observer) observer->onScan(scan);
+            inbox.post(std::move(scan));
           }
         }
       } catch (const std::exception& e) {
@@ -459,8 +468,9 @@ RunResult Executor::run(PipelineParts& parts) {
         for (auto& scan : pending_scans) {
           last_scan_t.store(scan.timestamp);
           scans_in.fetch_add(1);
-          if (observer) observer->onScan(scan);
-          scan_inbox.post(std::move(scan));
+          auto shared = std::make_shared<const LidarScan>(std::move(scan));
+          if (observer) observer->onScan(shared);
+          scan_inbox.post(std::move(shared));
         }
         pending_scans.clear();
         for (auto& frame : pending_frames) {

@@ -28,7 +28,7 @@ if(EXISTS /usr/bin/python3)
       --expect /cinepilot/odometry=120 --expect /cinepilot/vehicle/state=120
       --expect /cinepilot/gimbal=120 --expect /tf=120 --expect /truth/vehicle/odometry=120
       --expect /cinepilot/lidar/points=6 --expect /cinepilot/exact_stamps=15
-      --expect /cinepilot/camera/image/compressed=9 --expect /cinepilot/camera/camera_info=9
+      --expect /cinepilot/camera/image=9 --expect /cinepilot/camera/image/compressed=0 --expect /cinepilot/camera/camera_info=9
       --expect /cinepilot/track/box=9 --expect /cinepilot/actor/pose=9
       --expect /cinepilot/actor/forecast=9 --expect /cinepilot/gimbal/command=9
       --expect /truth/camera/box=9 --expect /cinepilot/plan=2 --expect /cinepilot/setpoint=20

@@ -24,6 +24,7 @@
 #include <nav_msgs/Path.h>
 #include <rosbag/bag.h>
 #include <rosbag/view.h>
+#include <sensor_msgs/CameraInfo.h>
 #include <sensor_msgs/CompressedImage.h>
 #include <sensor_msgs/Image.h>
 #include <sensor_msgs/PointCloud2.h>
@@ -123,7 +124,8 @@ TEST(BagRoundTrip, EveryFieldComesBackBitExact) {
   EXPECT_TRUE(replay.warnings().empty()) << replay.warnings().front();
   const auto meta = nlohmann::json::parse(replay.metaJson());
   EXPECT_EQ(meta.at("run").at("scenario"), "synthetic");
-  EXPECT_EQ(meta.at("image_format"), "png");
+  EXPECT_EQ(meta.at("image_format"), "raw");
+  EXPECT_EQ(meta.at("image_topic"), topics::kCameraImageRaw);
 
   // States: every double bit-exact, the attitude's presence kept.
   ASSERT_EQ(replay.states().size(), s.states.size());
@@ -176,7 +178,7 @@ TEST(BagRoundTrip, EveryFieldComesBackBitExact) {
   EXPECT_EQ(scans->counters().messages, s.scans.size());
   EXPECT_EQ(scans->counters().bad_packets, 0u);
 
-  // Frames: lossless PNG, equal pixel for pixel.
+  // Frames: lossless (raw sensor_msgs/Image, the default), equal pixel for pixel.
   auto frames = replay.frameSource();
   ASSERT_TRUE(frames);
   for (const auto& a : s.frames) {
@@ -319,7 +321,7 @@ TEST(BagRoundTrip, JpegFramesDecodeCloseToTheOriginal) {
     f = img;
   }
   RecorderConfig cfg = sample::sampleConfig();
-  cfg.lossless_images = false;
+  cfg.image_format = ImageFormat::kJpeg;
   cfg.jpeg_quality = 95;
   const std::string path = writeSample(dir, s, cfg);
   const BagReplay replay(path);
@@ -330,6 +332,132 @@ TEST(BagRoundTrip, JpegFramesDecodeCloseToTheOriginal) {
   cv::absdiff(b->bgr, s.frames[0]->bgr, diff);
   EXPECT_LT(cv::mean(diff)[0], 3.0);
   EXPECT_GT(cv::norm(b->bgr, s.frames[0]->bgr, cv::NORM_INF), 0.0);  // lossy indeed
+}
+
+TEST(BagRoundTrip, PngFramesAreLosslessToo) {
+  const fs::path dir = tempDir();
+  const sample::Sample s = sample::makeSample(20, 1, 3);
+  RecorderConfig cfg = sample::sampleConfig();
+  cfg.image_format = ImageFormat::kPng;
+  const std::string path = writeSample(dir, s, cfg);
+  const BagReplay replay(path);
+  EXPECT_EQ(nlohmann::json::parse(replay.metaJson()).at("image_format"), "png");
+  auto frames = replay.frameSource();
+  ASSERT_TRUE(frames);
+  for (const auto& a : s.frames) {
+    const auto b = frames->next(0);
+    ASSERT_TRUE(b.has_value());
+    ASSERT_EQ(b->bgr.size(), a->bgr.size());
+    EXPECT_EQ(cv::norm(b->bgr, a->bgr, cv::NORM_INF), 0.0);
+  }
+  rosbag::Bag bag(path, rosbag::bagmode::Read);
+  std::size_t compressed = 0, raw = 0;
+  for (const rosbag::MessageInstance& m : rosbag::View(bag)) {
+    if (m.getTopic() == topics::kCameraImage) {
+      ++compressed;
+      EXPECT_EQ(m.instantiate<sensor_msgs::CompressedImage>()->format, "png");
+    }
+    if (m.getTopic() == topics::kCameraImageRaw) ++raw;
+  }
+  EXPECT_EQ(compressed, s.frames.size());
+  EXPECT_EQ(raw, 0u);
+}
+
+TEST(BagRecorder, OccupancyGridIsListedOnTheWriterThreadAtMostOncePerPeriod) {
+  const fs::path dir = tempDir();
+  mapping::GridSpec spec;
+  spec.origin = Eigen::Vector3d(-4, -3, -1);
+  spec.resolution = 0.5;
+  spec.size = Eigen::Vector3i(16, 12, 6);
+  mapping::OccupancyGrid grid(spec);
+  mapping::VoxelChanges changes;
+  const std::vector<Eigen::Vector3i> occupied = {{0, 0, 0}, {15, 11, 5}, {3, 7, 2}, {8, 1, 4}};
+  for (const Eigen::Vector3i& v : occupied) grid.setValue(v, 200, changes);
+  grid.setValue({5, 5, 5}, 20, changes);  // free: not listed
+  // What the mapping stage's pass over the grid gives (GridSpec index order).
+  std::vector<Eigen::Vector3d> expected;
+  for (std::size_t i = 0; i < spec.numVoxels(); ++i) {
+    if (grid.stateAtIndex(i) == mapping::VoxelState::Occupied)
+      expected.push_back(spec.centre(spec.voxelOfIndex(i)));
+  }
+  ASSERT_EQ(expected.size(), occupied.size());
+
+  const std::string path = (dir / "occupancy.bag").string();
+  {
+    RecorderConfig cfg = sample::sampleConfig();
+    cfg.map_publish_period_s = 1.0;
+    BagRecorder rec(path, cfg);
+    auto copy = std::make_shared<const mapping::OccupancyGrid>(grid);
+    EXPECT_TRUE(rec.wantsOccupancy(0.5));
+    rec.onOccupancy(0.5, copy);
+    EXPECT_FALSE(rec.wantsOccupancy(1.2));  // within the period: the caller makes no copy
+    rec.onOccupancy(1.2, copy);             // and a call anyway is ignored
+    EXPECT_TRUE(rec.wantsOccupancy(1.5));
+    rec.onOccupancy(1.5, copy);
+    rec.onOccupancy(2.7, nullptr);  // null: ignored
+    rec.close();
+    EXPECT_FALSE(rec.wantsOccupancy(10.0));  // closed
+  }
+  rosbag::Bag bag(path, rosbag::bagmode::Read);
+  std::vector<double> stamps;
+  for (const rosbag::MessageInstance& m : rosbag::View(bag, rosbag::TopicQuery(topics::kMapOccupied))) {
+    const auto cloud = m.instantiate<sensor_msgs::PointCloud2>();
+    ASSERT_TRUE(cloud);
+    const std::int64_t ns = static_cast<std::int64_t>(m.getTime().sec) * 1000000000LL + m.getTime().nsec;
+    stamps.push_back(pipelineSeconds(ns, sample::sampleConfig().epoch_offset_ns));
+    EXPECT_EQ(cloud->header.frame_id, "world");
+    ASSERT_EQ(cloud->width, expected.size());
+    ASSERT_EQ(cloud->point_step, 12u);
+    for (std::size_t i = 0; i < expected.size(); ++i) {
+      float xyz[3];
+      std::memcpy(xyz, cloud->data.data() + 12 * i, 12);
+      EXPECT_EQ(Eigen::Vector3f(xyz[0], xyz[1], xyz[2]), expected[i].cast<float>()) << i;
+    }
+  }
+  ASSERT_EQ(stamps.size(), 2u);
+  EXPECT_NEAR(stamps[0], 0.5, 1e-9);
+  EXPECT_NEAR(stamps[1], 1.5, 1e-9);
+}
+
+TEST(BagRecorder, CameraInfoComesFromTheProviderOncePerFrameSize) {
+  const fs::path dir = tempDir();
+  const std::string path = (dir / "camera_info.bag").string();
+  int calls = 0;
+  {
+    BagRecorder rec(path, sample::sampleConfig());
+    // A real camera without calibration: the fallback pinhole at the stream's size.
+    rec.setCameraModelProvider([&calls](int w, int h) -> std::optional<CameraModel> {
+      ++calls;
+      if (w == 64) return CameraModel::fromHorizontalFov(w, h, 80 * M_PI / 180);
+      return std::nullopt;  // this size: no camera_info
+    });
+    auto frame = [](double t, int w, int h) {
+      auto f = std::make_shared<CameraImage>();
+      f->timestamp = t;
+      f->bgr = cv::Mat(h, w, CV_8UC3, cv::Scalar(10, 20, 30));
+      return f;
+    };
+    rec.onFrame(frame(0.1, 64, 48));
+    rec.onFrame(frame(0.2, 64, 48));
+    rec.onFrame(frame(0.3, 32, 24));
+    rec.onFrame(frame(0.4, 64, 48));
+    rec.close();
+  }
+  EXPECT_EQ(calls, 3);  // 64x48, 32x24, 64x48 again: asked when the size changes
+  rosbag::Bag bag(path, rosbag::bagmode::Read);
+  std::vector<sensor_msgs::CameraInfo> infos;
+  for (const rosbag::MessageInstance& m : rosbag::View(bag, rosbag::TopicQuery(topics::kCameraInfo)))
+    infos.push_back(*m.instantiate<sensor_msgs::CameraInfo>());
+  ASSERT_EQ(infos.size(), 3u);
+  const CameraModel fallback = CameraModel::fromHorizontalFov(64, 48, 80 * M_PI / 180);
+  for (const auto& info : infos) {
+    EXPECT_EQ(info.width, 64u);
+    EXPECT_EQ(info.height, 48u);
+    EXPECT_EQ(info.header.frame_id, "camera");
+    EXPECT_BITS(info.K[0], fallback.fx_px);
+    EXPECT_BITS(info.K[2], fallback.cx_px);
+    EXPECT_BITS(info.K[5], fallback.cy_px);
+  }
 }
 
 TEST(BagRecorder, FullQueueDropsAndCounts) {
@@ -427,9 +555,9 @@ TEST(BagReplayErrors, MissingFileNotABagAndMissingStreamsAreNamed) {
   sample::Sample s = sample::makeSample(30, 3, 3);
   const std::string path = writeSample(dir, s);
   ReplayConfig wrong;
-  wrong.lidar_topic = topics::kCameraImage;
+  wrong.lidar_topic = topics::kCameraImageRaw;
   EXPECT_EQ(errorKind(path, wrong, &msg), BagErrorKind::kWrongType);
-  EXPECT_NE(msg.find("sensor_msgs/CompressedImage"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("sensor_msgs/Image"), std::string::npos) << msg;
   // Not required: the replay opens without that stream.
   ReplayConfig optional;
   optional.lidar_topic = "/nothing/here";

@@ -149,7 +149,7 @@ TEST(ReplayEndToEnd, LockStepReplayOfALosslessRecordingReproducesTheRun) {
     wopt.ground_truth_truncation_m = config.mapping.truncation_m;
     sim::SimulatedWorld world(scenario, wopt);
     record::RecorderConfig rcfg;
-    rcfg.lossless_images = true;
+    rcfg.image_format = record::ImageFormat::kRaw;  // lossless (the default)
     rcfg.block_when_full = true;
     rcfg.epoch_offset_ns = 1700000000LL * 1000000000LL;
     rcfg.T_B_L = wopt.T_B_L;

@@ -173,10 +173,10 @@ inline void recordSample(const Sample& s, BagRecorder& rec) {
   }
 }
 
-/// Recorder config of the sample: lossless images, a fixed epoch, a queue that never drops.
+/// Recorder config of the sample: the default lossless (raw) images, a fixed epoch, a queue
+/// that never drops.
 inline RecorderConfig sampleConfig() {
   RecorderConfig c;
-  c.lossless_images = true;
   c.epoch_offset_ns = 1700000000LL * 1000000000LL;
   c.queue_capacity = 100000;
   c.T_B_L.translation() = Eigen::Vector3d(0.1, 0, -0.05);

@@ -20,6 +20,7 @@ TYPES = {
     "/cinepilot/meta": "std_msgs/String",
     "/cinepilot/lidar/points": "sensor_msgs/PointCloud2",
     "/cinepilot/lidar/packets": "std_msgs/UInt8MultiArray",
+    "/cinepilot/camera/image": "sensor_msgs/Image",
     "/cinepilot/camera/image/compressed": "sensor_msgs/CompressedImage",
     "/cinepilot/camera/camera_info": "sensor_msgs/CameraInfo",
     "/cinepilot/odometry": "nav_msgs/Odometry",
@@ -41,6 +42,7 @@ TYPES = {
 }
 FRAMES = {
     "/cinepilot/lidar/points": "lidar",
+    "/cinepilot/camera/image": "camera",
     "/cinepilot/camera/image/compressed": "camera",
     "/cinepilot/camera/camera_info": "camera",
     "/cinepilot/odometry": "world",
@@ -108,6 +110,11 @@ def main():
             img = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_COLOR)
             if img is None:
                 errors.append("camera image at %s does not decode" % t)
+        elif topic == "/cinepilot/camera/image":
+            image_formats.add("raw")
+            if msg.encoding != "bgr8" or msg.step != 3 * msg.width or len(msg.data) != msg.step * msg.height:
+                errors.append("raw camera image at %s: encoding %r, %dx%d, step %d, %d bytes" % (
+                    t, msg.encoding, msg.width, msg.height, msg.step, len(msg.data)))
         elif topic == "/tf":
             for tr in msg.transforms:
                 tf_pairs.add((tr.header.frame_id, tr.child_frame_id))
@@ -124,11 +131,13 @@ def main():
         errors.append("no /cinepilot/meta")
     elif meta.get("format") != "cinepilot-bag" or not isinstance(epoch_ns, int):
         errors.append("meta JSON lacks format/epoch_offset_ns: %r" % meta)
+    elif image_formats and meta.get("image_format") not in image_formats:
+        errors.append("meta image_format %r, images %r" % (meta.get("image_format"), sorted(image_formats)))
     if "/tf" in topics and tf_pairs != {("world", "base_link"), ("base_link", "gimbal")}:
         errors.append("/tf pairs %r" % sorted(tf_pairs))
     if static_pairs != {("base_link", "lidar"), ("gimbal", "camera")}:
         errors.append("/tf_static pairs %r" % sorted(static_pairs))
-    if image_formats - {"jpeg", "png"}:
+    if image_formats - {"jpeg", "png", "raw"} or len(image_formats) > 1:
         errors.append("image formats %r" % sorted(image_formats))
     if epoch_ns is not None and bag.get_message_count() > 0:
         start_ns = int(round(bag.get_start_time() * 1e9))

@@ -9,8 +9,9 @@
 //                           odometry, exact state, gimbal, tf), pushed as fast as possible
 //   state_call_us           calling-thread cost of one onVehicleState (copy + enqueue)
 //   scan_mb_per_s, scans_per_s   VLP-16-sized scans (28800 points, all fields) written
-//   scan_call_us            calling-thread cost of one onScan (copy of the scan + enqueue)
+//   scan_call_us            calling-thread cost of one onScan (the shared scan queued)
 //   frames_per_s_jpeg       960x540 frames through onFrame (JPEG) to disk
+//   frames_per_s_raw        the same, raw sensor_msgs/Image (the lock-step default)
 // The image is a real UAV123 frame resized to 960x540 when --image is given (else a
 // synthetic gradient with noise). Bags go to --out (default /tmp) and are deleted.
 #include <chrono>
@@ -118,11 +119,15 @@ int main(int argc, char** argv) {
       s.ring.push_back(static_cast<std::uint8_t>(i % 16));
       s.intensity.push_back(static_cast<std::uint8_t>(i % 256));
     }
-    t0 = Clock::now();
+    // The executor hands the recorder the scan the mapping stage reads (shared_ptr): the
+    // call only queues the pointer.
+    std::vector<std::shared_ptr<const LidarScan>> shared;
     for (int k = 0; k < scans; ++k) {
       s.timestamp = s.timestamp_sample = 0.1 * k;
-      rec.onScan(s);
+      shared.push_back(std::make_shared<const LidarScan>(s));
     }
+    t0 = Clock::now();
+    for (int k = 0; k < scans; ++k) rec.onScan(shared[static_cast<std::size_t>(k)]);
     const auto t1 = Clock::now();
     rec.close();
     const auto t2 = Clock::now();
@@ -130,11 +135,11 @@ int main(int argc, char** argv) {
     scans_per_s = scans / seconds(t0, t2);
     scan_mb_per_s = static_cast<double>(std::filesystem::file_size(bag2)) / 1e6 / seconds(t0, t2);
   }
-  // 4. Frames (JPEG) to disk.
+  // 4. Frames to disk, JPEG and raw (the lock-step default).
   const std::string bag3 = out + "/record_bench_frames.bag";
-  double frames_per_s = 0;
-  {
+  auto framesPerSecond = [&](record::ImageFormat format) {
     cfg.queue_capacity = static_cast<std::size_t>(frames) + 16;
+    cfg.image_format = format;
     record::BagRecorder rec(bag3, cfg);
     t0 = Clock::now();
     for (int k = 0; k < frames; ++k) {
@@ -144,8 +149,10 @@ int main(int argc, char** argv) {
       rec.onFrame(f);
     }
     rec.close();
-    frames_per_s = frames / seconds(t0, Clock::now());
-  }
+    return frames / seconds(t0, Clock::now());
+  };
+  const double frames_per_s = framesPerSecond(record::ImageFormat::kJpeg);
+  const double frames_per_s_raw = framesPerSecond(record::ImageFormat::kRaw);
   std::filesystem::remove(bag1);
   std::filesystem::remove(bag2);
   std::filesystem::remove(bag3);
@@ -153,10 +160,11 @@ int main(int argc, char** argv) {
       "{\"image\": \"%s\", \"jpeg_ms\": %.2f, \"jpeg_bytes\": %zu, \"png_ms\": %.2f, "
       "\"png_bytes\": %zu, \"states_per_s\": %.0f, \"bag_messages_per_s\": %.0f, "
       "\"state_call_us\": %.2f, \"dropped_states\": %llu, \"scans_per_s\": %.1f, "
-      "\"scan_mb_per_s\": %.1f, \"scan_call_us\": %.0f, \"frames_per_s_jpeg\": %.1f}\n",
+      "\"scan_mb_per_s\": %.1f, \"scan_call_us\": %.1f, \"frames_per_s_jpeg\": %.1f, "
+      "\"frames_per_s_raw\": %.1f}\n",
       image_path.empty() ? "synthetic" : image_path.c_str(), jpeg_ms, jpeg_bytes, png_ms, png_bytes,
       states_per_s, 4 * states_per_s, state_call_us,
       static_cast<unsigned long long>(dropped_states), scans_per_s, scan_mb_per_s, scan_call_us,
-      frames_per_s);
+      frames_per_s, frames_per_s_raw);
   return 0;
 }

@@ -86,7 +86,7 @@ int main(int argc, char** argv) {
     record::RecorderConfig rcfg;
     rcfg.T_B_L = config.mapping.T_B_L();
     rcfg.t_B_G_m = wopt.t_B_G;
-    rcfg.lossless_images = lossless;
+    rcfg.image_format = lossless ? record::ImageFormat::kRaw : record::ImageFormat::kJpeg;
     rcfg.block_when_full = true;  // lock-step: record everything
     rcfg.epoch_offset_ns = 1700000000LL * 1000000000LL;
     rcfg.run_info_json =

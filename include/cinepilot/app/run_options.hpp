@@ -34,8 +34,11 @@ struct RunOptions {
   double camera_fps = 10.0;              ///< (0, 1000] frame rate of image sequences
   std::string record_path;               ///< --record PATH.bag: the flight recorder
   std::string replay_path;               ///< --replay PATH.bag: the bag is the sources
-  /// --record-lossless: PNG frames instead of JPEG, so that a lock-step replay of the
-  /// recording reproduces the run bit for bit (slower: the run waits for the writer).
+  /// --record-images: how camera frames are stored. auto = raw in lock-step (lossless, so a
+  /// replay reproduces the run bit for bit, and the cheapest to write), jpeg in real time
+  /// (a flight's bandwidth); raw | png | jpeg (docs/recording.md, "Images").
+  std::string record_images = "auto";
+  /// --record-lossless: the same as --record-images png (kept for existing scripts).
   bool record_lossless = false;
   std::vector<std::string> faults;       ///< --fault TYPE@AT[+DURATION] (runtime/faults.hpp)
   bool write_pictures = true;

@@ -6,10 +6,11 @@
 /// `rosbag info`, RViz and any ROS tool can read a flight, and `record::BagReplay` can feed it
 /// back into the pipeline. The topic table is in docs/recording.md and topics.hpp.
 ///
-/// Threading: every `on...` method may be called from any thread at any time. It copies what
-/// it needs (a `shared_ptr` for frames and maps), pushes the copy on a bounded queue and
-/// returns; conversion, JPEG/PNG encoding and file writes happen on the recorder's own writer
-/// thread. A full queue drops the new message and counts it (`dropped()`): the pipeline never
+/// Threading: every `on...` method may be called from any thread at any time. It keeps a
+/// `shared_ptr` to what it is given (scans, frames, the occupancy grid copy, plans, estimates)
+/// or copies a few small values, pushes one job on a bounded queue and returns; all
+/// conversion (PointCloud2 packing, the occupied-voxel pass, image encoding) and the file
+/// writes happen on the recorder's own writer thread. A full queue drops the new message and counts it (`dropped()`): the pipeline never
 /// waits for the disk (unless `block_when_full`, for lock-step runs).
 ///
 /// Crash safety: the bag is written in chunks of `chunk_threshold_bytes`; a process killed
@@ -17,6 +18,7 @@
 /// rebuilds the index (docs/recording.md, "Recovering a killed recording").
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -32,23 +34,40 @@
 
 namespace cinepilot::record {
 
+/// How camera frames are stored. Only the lossless formats let a lock-step replay of a
+/// simulated run reproduce it bit for bit: the tracker runs on the decoded pixels, and a JPEG
+/// round trip changes them (docs/recording.md, "Images").
+enum class ImageFormat {
+  /// sensor_msgs/Image, encoding bgr8, on `/cinepilot/camera/image`: lossless and the cheapest
+  /// to write (one copy of the pixels, ~0.7 ms per 960x540 frame), the largest (1.5 MB per
+  /// 960x540 frame). RViz shows it directly.
+  kRaw,
+  /// sensor_msgs/CompressedImage, format "png", on `/cinepilot/camera/image/compressed`:
+  /// lossless, about half the size of raw, ~14 ms of encoding per 960x540 simulated frame.
+  kPng,
+  /// sensor_msgs/CompressedImage, format "jpeg", on `/cinepilot/camera/image/compressed`:
+  /// ~20x smaller than raw, ~2 ms per frame, lossy (a replay is close, not identical).
+  kJpeg,
+};
+
+/// "raw", "png", "jpeg".
+const char* imageFormatName(ImageFormat format);
+
 struct RecorderConfig {
-  /// Messages waiting for the writer thread. A frame holds its image by shared_ptr, a scan is
-  /// copied (~0.5 MB for a VLP-16 revolution), so the worst-case memory is roughly
-  /// capacity x the largest message.
+  /// Messages waiting for the writer thread. Every message holds its payload by shared_ptr
+  /// (scans, frames, maps, plans are the pipeline's own immutable objects) or is small, so a
+  /// full queue holds at most a few dozen frames: ~1.5 MB each in the pipeline's memory.
   std::size_t queue_capacity = 1024;
   /// false (flight, real time): a full queue drops the new message (counted), the caller
-  /// never waits. true (lock-step runs that must be recorded completely, e.g. lossless for a
-  /// bit-exact replay): the caller waits for room, so the run slows to the writer's pace
-  /// instead of losing messages. PNG frames cost ~70 ms each on the 2-core test machine
-  /// (docs/recording.md), more than a 15 Hz frame period.
+  /// never waits. true (lock-step runs that must be recorded completely, for a bit-exact
+  /// replay): the caller waits for room, so the run slows to the writer's pace instead of
+  /// losing messages (docs/recording.md, "Queue policy", has the measurement).
   bool block_when_full = false;
-  /// JPEG quality 0-100 for `/cinepilot/camera/image/compressed` (lossless_images = false).
+  /// Storage of `/cinepilot/camera/...` frames (see ImageFormat).
+  ImageFormat image_format = ImageFormat::kRaw;
+  /// JPEG quality 0-100 (image_format kJpeg).
   int jpeg_quality = 90;
-  /// true: images as PNG (format "png"), lossless, so a lock-step replay of a simulated run
-  /// sees exactly the pixels the run saw. false: JPEG (format "jpeg"), ~10x smaller.
-  bool lossless_images = false;
-  /// PNG compression level 0-9 (lossless either way; 1 is fast and near the best size).
+  /// PNG compression level 0-9 (image_format kPng; lossless at every level).
   int png_compression = 1;
   /// [s] minimum spacing of `/cinepilot/map/occupied` messages (onOccupied calls in between
   /// are ignored before any copy is made).
@@ -95,19 +114,36 @@ class BagRecorder final : public runtime::PipelineObserver {
   BagRecorder& operator=(const BagRecorder&) = delete;
 
   /// The camera intrinsics written as `/cinepilot/camera/camera_info` with every frame from
-  /// now on (no camera_info is written before the first call).
+  /// now on (no camera_info is written before the first call or provider).
   void setCameraModel(const CameraModel& model);
+  /// For a camera whose model depends on the stream's size (a real camera without a
+  /// calibration gets the 80-degree pinhole fallback for its frame size): called on the
+  /// writer thread with each new frame size; nullopt writes no camera_info for that size.
+  /// Replaces a model set by setCameraModel.
+  using CameraModelProvider = std::function<std::optional<CameraModel>(int width_px, int height_px)>;
+  void setCameraModelProvider(CameraModelProvider provider);
 
   // runtime::PipelineObserver
   /// `/cinepilot/odometry`, `/cinepilot/vehicle/state`, `/cinepilot/gimbal`, `/tf`.
   void onVehicleState(const VehicleState& state) override;
-  /// `/cinepilot/lidar/points` (+ its exact stamps on `/cinepilot/exact_stamps`).
-  void onScan(const LidarScan& scan) override;
-  /// `/cinepilot/camera/image/compressed` (+ camera_info, exact stamps).
+  /// `/cinepilot/lidar/points` (+ its exact stamps on `/cinepilot/exact_stamps`). Keeps the
+  /// pointer; the PointCloud2 is packed on the writer thread. Null is ignored.
+  void onScan(const std::shared_ptr<const LidarScan>& scan) override;
+  /// Convenience for callers that own a plain scan (tests, tools): one copy, then as above.
+  void onScan(const LidarScan& scan);
+  /// `/cinepilot/camera/image` (raw) or `/cinepilot/camera/image/compressed` (png, jpeg),
+  /// + camera_info and exact stamps. Keeps the pointer; the copy or encoding happens on the
+  /// writer thread.
   void onFrame(const std::shared_ptr<const CameraImage>& image) override;
   /// Not recorded: the snapshot holds only the distance field; the occupied voxels come
-  /// through onOccupied().
+  /// through onOccupancy().
   void onMap(const std::shared_ptr<const MapSnapshot>& map) override;
+  /// True when an occupancy grid at `stamp_s` would be recorded (at most one per
+  /// `map_publish_period_s`).
+  bool wantsOccupancy(double stamp_s) const override;
+  /// `/cinepilot/map/occupied`: the occupied voxel centres of `grid`, listed on the writer
+  /// thread. Rate-limited like onOccupied. Null is ignored.
+  void onOccupancy(double stamp_s, const std::shared_ptr<const mapping::OccupancyGrid>& grid) override;
   /// `/cinepilot/track/box` (every frame; empty polygon when not tracked), and with an estimate
   /// `/cinepilot/actor/pose`, `/cinepilot/actor/forecast`; `/cinepilot/gimbal/command`.
   void onVision(const runtime::FrameRecord& record,

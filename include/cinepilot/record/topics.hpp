@@ -10,7 +10,9 @@ inline constexpr const char* kLidarPoints = "/cinepilot/lidar/points";  // senso
 inline constexpr const char* kLidarPackets =
     "/cinepilot/lidar/packets";  // std_msgs/UInt8MultiArray
 inline constexpr const char* kCameraImage =
-    "/cinepilot/camera/image/compressed";  // CompressedImage
+    "/cinepilot/camera/image/compressed";  // CompressedImage (png or jpeg recordings)
+inline constexpr const char* kCameraImageRaw =
+    "/cinepilot/camera/image";  // sensor_msgs/Image bgr8 (raw recordings, the default)
 inline constexpr const char* kCameraInfo =
     "/cinepilot/camera/camera_info";                             // sensor_msgs/CameraInfo
 inline constexpr const char* kOdometry = "/cinepilot/odometry";  // nav_msgs/Odometry
