@@ -90,6 +90,15 @@ class ReplayTruthDetector final : public vision::Detector {
   int class_id_;
 };
 
+// A map published less often than the run lasts is never published: nothing could be planned.
+void checkMapPublishedWithin(const runtime::RuntimeConfig& rt, double duration_s,
+                             const RunOptions& options) {
+  if (options.ground_truth_map || options.hover || rt.map_publish_period_s < duration_s) return;
+  bad("runtime.map_publish_period_s = " + config::formatValue(rt.map_publish_period_s) +
+      ": must be below the run's duration (" + config::formatValue(duration_s) +
+      " s), else no map is published");
+}
+
 }  // namespace
 
 void RunOptions::validate() const {
@@ -194,6 +203,7 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
   // Config built in code is held to the same field ranges and cross-section rules as a file.
   if (auto e = runtime::checkAppConfig(config)) bad(*e);
   checkAdapterSections(config);
+  if (options.duration_s) checkMapPublishedWithin(config.runtime, *options.duration_s, options);
   if (!options.frames_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(options.frames_dir, ec);
@@ -247,6 +257,7 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
             std::to_string(q.y()) + ")");
       }
     }
+    checkMapPublishedWithin(config.runtime, scenario.duration_s, options);
     for (std::size_t i = 0; i < scenario.faults.size(); ++i) {
       try {
         scenario_faults.push_back(runtime::parseFault(scenario.faults[i]));
@@ -315,13 +326,6 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
     ecfg.camera_period_s = 1.0 / options.camera_fps;
   }
   ctx.flight_name = p.flight->name();
-  // A map published less often than the run lasts is never published: nothing could be planned.
-  if (std::isfinite(duration) && !options.ground_truth_map && !options.hover &&
-      rt.map_publish_period_s >= duration) {
-    bad("runtime.map_publish_period_s = " + config::formatValue(rt.map_publish_period_s) +
-        ": must be below the run's duration (" + config::formatValue(duration) +
-        " s), else no map is published");
-  }
 
   // ---- stages ---------------------------------------------------------------------------------
   runtime::MappingStage::Config mcfg;

@@ -2,6 +2,7 @@
 // yaml-cpp is linked PRIVATE to core: no public header includes it.
 #include "cinepilot/core/config_fields.hpp"
 
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <set>
@@ -12,14 +13,16 @@
 namespace cinepilot::config {
 namespace {
 
+// The shortest text that reads back as the same double (so a printed config reloads to the
+// same values), integers without an exponent.
 std::string num(double v) {
   char buf[64];
   if (std::isfinite(v) && v == std::floor(v) && std::abs(v) < 1e15) {
     std::snprintf(buf, sizeof buf, "%.0f", v);
-  } else {
-    std::snprintf(buf, sizeof buf, "%.10g", v);
+    return buf;
   }
-  return buf;
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
 }
 
 std::string join(const std::vector<std::string>& items) {
@@ -382,7 +385,7 @@ void readYaml(const std::vector<FieldInfo>& fields, const YAML::Node& section,
 std::optional<std::string> validate(const std::vector<FieldInfo>& fields, const void* object,
                                     const std::string& path) {
   for (const FieldInfo& f : fields) {
-    if (!f.get) continue;
+    if (!f.get || !f.alias_of.empty()) continue;
     const Value v = f.get(object);
     if (const auto p = checkValue(f, v)) {
       std::string key = fullKey(path, f.key), value = formatValue(v);
@@ -407,6 +410,7 @@ std::string printYaml(const std::vector<FieldInfo>& fields, const void* object,
   }
   const std::size_t base = path.empty() ? 0 : 1;
   for (const FieldInfo& f : fields) {
+    if (!f.alias_of.empty()) continue;  // printed once, under its primary key
     std::vector<std::string> parts;
     std::stringstream ks(f.key);
     for (std::string p; std::getline(ks, p, '.');) parts.push_back(p);
@@ -452,8 +456,11 @@ std::string printMarkdown(const std::vector<FieldInfo>& fields, const void* obje
     }
     std::string value = formatValue(f.get(object));
     if (f.kind == Kind::kString) value = value.empty() ? "\"\"" : value;
+    const std::string doc =
+        f.alias_of.empty() ? f.doc
+                           : f.doc + " (another spelling of `" + fullKey(path, f.alias_of) + "`)";
     os << "| " << key << " | `" << cell(value) << "` | " << f.unit << " | " << cell(f.rule())
-       << " | " << cell(f.doc) << " |\n";
+       << " | " << cell(doc) << " |\n";
   }
   return os.str();
 }

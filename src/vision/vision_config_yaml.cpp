@@ -45,7 +45,8 @@ const config::Fields<VisionConfig>& visionConfigFields() {
       const Range deg{rad_range.lo / kDeg, rad_range.hi / kDeg, rad_range.lo_open,
                       rad_range.hi_open};
       f.number(key_rad, ref, "rad", rad_range, doc)
-          .number(key_deg, ref, "deg", deg, doc + " (degrees)", kDeg);
+          .number(key_deg, ref, "deg", deg, doc, kDeg)
+          .aliasOf(key_rad);
     };
     f.section("detector", "the actor detector");
     f.choice(
@@ -314,7 +315,8 @@ const config::Fields<VisionConfig>& visionConfigFields() {
         .number("gimbal.max_rate_radps", g(&G::max_rate_radps), "rad/s", leftOpen(0, 60),
                 "rate limit")
         .number("gimbal.max_rate_degps", g(&G::max_rate_radps), "deg/s", leftOpen(0, 60 / kDeg),
-                "rate limit (degrees)", kDeg)
+                "rate limit", kDeg)
+        .aliasOf("gimbal.max_rate_radps")
         .number("gimbal.max_accel_radps2", g(&G::max_accel_radps2), "rad/s^2", leftOpen(0, 1000),
                 "acceleration limit");
     angle("gimbal.min_pitch_rad", g(&G::min_pitch_rad), closed(-M_PI, M_PI),

@@ -7,10 +7,16 @@ if(TARGET cinepilot_app)
     CINEPILOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 if(TARGET cinepilot)
-  cinepilot_add_test(app cli LIBS cinepilot::core)
+  find_package(nlohmann_json REQUIRED)  # reads report.json
+  cinepilot_add_test(app cli LIBS cinepilot::core nlohmann_json::nlohmann_json)
   target_compile_definitions(app_cli_test PRIVATE
     CINEPILOT_EXE="$<TARGET_FILE:cinepilot>" CINEPILOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(app_cli_test cinepilot)
+  # Every key of every field list, probed in the loaders and through the executable.
+  find_package(yaml-cpp REQUIRED)
+  cinepilot_add_test(app config_probe LIBS cinepilot::app yaml-cpp TIMEOUT 1200)
+  target_compile_definitions(app_config_probe_test PRIVATE CINEPILOT_EXE="$<TARGET_FILE:cinepilot>")
+  add_dependencies(app_config_probe_test cinepilot)
 endif()
 # The real-sensor path end to end with no hardware (loopback UDP + real footage + fixed pose).
 if(TARGET cinepilot)  # vlp16_send is defined later in tools/, resolved at generate time

@@ -1,12 +1,15 @@
 // Runs the real cinepilot executable and checks its exit codes and one-line errors.
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 namespace {
 
@@ -36,11 +39,29 @@ std::string writeTemp(const std::string& name, const std::string& text) {
 TEST(Cli, HelpListsEveryFlag) {
   const Outcome o = run("--help");
   EXPECT_EQ(o.exit_code, 0);
-  for (const char* flag : {"--scenario", "--shot", "--shot-distance", "--shot-tilt-deg", "--duration",
-                           "--out", "--realtime", "--ground-truth-map", "--ground-truth-actor",
-                           "--actor-noise", "--detector", "--config", "--flight", "--log-level",
-                           "--lidar", "--camera", "--camera-fps", "vlp16:udp://", "vlp16:pcap://",
-                           "v4l2:", "gst:", "file:", "fixed:"})
+  for (const char* flag : {"--scenario",
+                           "--shot",
+                           "--shot-distance",
+                           "--shot-tilt-deg",
+                           "--duration",
+                           "--out",
+                           "--realtime",
+                           "--ground-truth-map",
+                           "--ground-truth-actor",
+                           "--actor-noise",
+                           "--detector",
+                           "--config",
+                           "--flight",
+                           "--log-level",
+                           "--lidar",
+                           "--camera",
+                           "--camera-fps",
+                           "vlp16:udp://",
+                           "vlp16:pcap://",
+                           "v4l2:",
+                           "gst:",
+                           "file:",
+                           "fixed:"})
     EXPECT_NE(o.output.find(flag), std::string::npos) << flag;
 }
 
@@ -99,9 +120,10 @@ const std::string kShared = std::string(CINEPILOT_SOURCE_DIR) + "/../shared/data
 TEST(Cli, DjiFailsClearlyWithoutSdkOrCredentials) {
   const std::string pcap = kShared + "/lidar/vlp16-lidar-utils-velodyne_vlp16.pcap";
   if (!std::filesystem::exists(pcap)) GTEST_SKIP() << "no VLP-16 capture at " << pcap;
-  const Outcome o = run("--flight dji --realtime --lidar vlp16:pcap://" + pcap + " --camera file:" +
-                        kShared + "/video/uav123/person12_1/img/%06d.jpg --duration 1 --out " +
-                        (std::filesystem::temp_directory_path() / "cp_cli_dji").string());
+  const Outcome o =
+      run("--flight dji --realtime --lidar vlp16:pcap://" + pcap + " --camera file:" + kShared +
+          "/video/uav123/person12_1/img/%06d.jpg --duration 1 --out " +
+          (std::filesystem::temp_directory_path() / "cp_cli_dji").string());
   EXPECT_NE(o.exit_code, 0);
   const bool no_sdk = o.output.find("built without the DJI Onboard-SDK") != std::string::npos;
   const bool no_credentials = o.output.find("dji.app_id") != std::string::npos;
@@ -124,14 +146,121 @@ TEST(Cli, SourceMismatchIsRefused) {
 
 // Non-finite and absurd values are refused before any work (exit 2, one line).
 TEST(Cli, NonFiniteAndAbsurdValuesAreRefused) {
-  for (const char* args : {"--shot-distance inf", "--shot-distance 1e9", "--shot-tilt-deg nan",
-                           "--shot-tilt-deg inf", "--actor-noise inf --ground-truth-actor",
-                           "--duration inf", "--duration 1e19", "--duration -1",
-                           "--camera-fps 0"}) {
+  for (const char* args :
+       {"--shot-distance inf", "--shot-distance 1e9", "--shot-tilt-deg nan", "--shot-tilt-deg inf",
+        "--actor-noise inf --ground-truth-actor", "--duration inf", "--duration 1e19",
+        "--duration -1", "--camera-fps 0"}) {
     const Outcome o = run(std::string(args) + " --out /tmp/cp_cli_bad");
     EXPECT_EQ(o.exit_code, 2) << args << ": " << o.output;
     EXPECT_NE(o.output.find("error"), std::string::npos) << args << ": " << o.output;
   }
+}
+
+// Inputs that cannot produce a useful run, or would allocate without bound, are refused before
+// any work: exit 2 and exactly one line naming the key (issue 12's bad-input list).
+TEST(Cli, UselessOrUnboundedInputsAreRefusedWithOneLine) {
+  struct Case {
+    const char* config;    // --config text ("" for none)
+    const char* scenario;  // appended to the default scenario ("" for none)
+    const char* args;
+    const char* needle;  // the key the message must name
+  };
+  const Case cases[] = {
+      {"vision: {tracker: {min_template_px: 1e9}}", "", "", "vision.tracker.min_template_px = 1e9"},
+      {"mapping: {grid: {resolution: 100}}", "", "", "mapping.grid.resolution = 100"},
+      // In range, but leaves the planner's obstacle band beyond the 5 m truncation.
+      {"mapping: {grid: {resolution: 4}}", "", "", "mapping.truncation_m = 5"},
+      {"mapping: {grid: {origin: [100000, 0, -10]}}", "", "", "outside the map"},
+      {"runtime: {map_publish_period_s: .inf}", "", "", "runtime.map_publish_period_s = .inf"},
+      {"runtime: {map_publish_period_s: 1e300}", "", "", "runtime.map_publish_period_s = 1e300"},
+      {"runtime: {map_publish_period_s: 5, max_map_age_s: 10}", "", "--duration 4",
+       "runtime.map_publish_period_s = 5: must be below the run's duration"},
+      {"runtime: {map_publish_period_s: 4}", "", "",
+       "runtime.map_publish_period_s = 4: must be below runtime.max_map_age_s"},
+      // The grid's top is at 90 m; the world is 100 m high.
+      {"", "start: [-39, -12.5, 95]", "", "outside the map"},
+      {"mapping: {grid: {size: [2047, 2047, 1023]}}", "", "",
+       "mapping.grid.size = [2047, 2047, 1023]: must hold at most"},
+      {"runtime: {ring_capacity: 1e10}", "", "", "runtime.ring_capacity = 1e10"},
+      {"runtime: {ring_capacity: 2.9}", "", "", "runtime.ring_capacity = 2.9: must be an integer"},
+      {"planner: {max_iterations: 1e9}", "", "", "planner.max_iterations = 1e9"},
+      {"planner: {occlusion_samples: 1e8}", "", "", "planner.occlusion_samples = 1e8"},
+      {"planner: {n: 10000, occlusion_samples: 1000}", "", "",
+       "planner.occlusion_samples = 1000: must be at most"},
+      {"planner: {dt: 1e-6}", "", "", "planner.dt = 1e-6"},
+      {"runtime: {drone_radius_m: .inf}", "", "", "runtime.drone_radius_m = .inf"},
+      {"runtime: {bogus: 1}", "", "", "runtime.bogus: unknown key (known: planner_rate_hz"},
+      {"control: {rate_hz: fast}", "", "", "control.rate_hz = fast: must be a finite number"},
+      {"camera: {fx: .nan}", "", "", "camera.fx = .nan"},
+      {"dji: {baud_rate: 1e300}", "", "", "dji.baud_rate = 1e300"},
+      {"replay: {point_time_scale: -1}", "", "", "replay.point_time_scale = -1"},
+      {"", "faults: [bogus@1]", "", "faults[0]"},
+  };
+  const auto dir = std::filesystem::temp_directory_path();
+  for (const Case& c : cases) {
+    std::string args = std::string(c.args) + " --quiet --out " + (dir / "cp_cli_useless").string();
+    if (*c.config) args += " --config " + writeTemp("cp_useless_config.yaml", c.config);
+    if (*c.scenario) {
+      // A `start:` line replaces the default drone start; anything else is appended.
+      std::string text =
+          defaultScenarioWith(std::string(c.scenario).rfind("start:", 0) == 0 ? "" : c.scenario);
+      if (std::string(c.scenario).rfind("start:", 0) == 0) {
+        const std::string from = "start: [-39, -12.5, 3.7]";
+        ASSERT_NE(text.find(from), std::string::npos);
+        text.replace(text.find(from), from.size(), c.scenario);
+      }
+      args += " --scenario " + writeTemp("cp_useless_scenario.yaml", text);
+    }
+    const Outcome o = run(args);
+    EXPECT_EQ(o.exit_code, 2) << c.needle << ": " << o.output;
+    EXPECT_EQ(std::count(o.output.begin(), o.output.end(), '\n'), 1)
+        << c.needle << ": " << o.output;
+    EXPECT_EQ(o.output.rfind("cinepilot: error: ", 0), 0u) << c.needle << ": " << o.output;
+    EXPECT_NE(o.output.find(c.needle), std::string::npos) << c.needle << ": " << o.output;
+  }
+}
+
+// --print-config prints a config that cinepilot reads back; --print-config-markdown is the
+// committed docs/config.md (regenerate it with the command in its first lines).
+TEST(Cli, PrintConfigIsLoadableAndTheReferencePageIsCurrent) {
+  const Outcome printed = run("--print-config");
+  ASSERT_EQ(printed.exit_code, 0) << printed.output;
+  EXPECT_NE(printed.output.find("  resolution: 1  # [m] a finite number in [0.01, 10]"),
+            std::string::npos);
+  const std::string path = writeTemp("cp_printed.yaml", printed.output);
+  const Outcome again = run("--config " + path + " --print-config");
+  EXPECT_EQ(again.exit_code, 0) << again.output;
+  const Outcome md = run("--print-config-markdown");
+  ASSERT_EQ(md.exit_code, 0);
+  std::ifstream in(std::string(CINEPILOT_SOURCE_DIR) + "/docs/config.md");
+  std::stringstream committed;
+  committed << in.rdbuf();
+  EXPECT_EQ(committed.str(), md.output) << "docs/config.md is stale: run build/src/app/cinepilot "
+                                           "--print-config-markdown > docs/config.md";
+}
+
+// A scenario's `faults:` entries are injected like --fault and reported in report.json.
+TEST(Cli, ScenarioFaultFiresAndIsReported) {
+  const auto out = std::filesystem::temp_directory_path() / "cp_cli_scenario_fault";
+  std::filesystem::remove_all(out);
+  const std::string path =
+      writeTemp("cp_fault_scenario.yaml", defaultScenarioWith("faults: [lidar_stall@1+1]"));
+  const Outcome o =
+      run("--scenario " + path +
+          " --fault camera_stall@2+0.5 --duration 3 --quiet --no-pictures --out " + out.string());
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  std::ifstream in(out / "report.json");
+  const nlohmann::json report = nlohmann::json::parse(in);
+  ASSERT_TRUE(report.contains("faults"));
+  std::map<std::string, nlohmann::json> by_spec;
+  for (const auto& f : report["faults"]) by_spec[f["fault"].get<std::string>()] = f;
+  ASSERT_EQ(by_spec.size(), 2u) << report["faults"].dump();
+  ASSERT_TRUE(by_spec.count("lidar_stall@1+1")) << report["faults"].dump();
+  EXPECT_TRUE(by_spec["lidar_stall@1+1"]["fired"].get<bool>());
+  EXPECT_GT(by_spec["lidar_stall@1+1"]["messages_withheld"].get<long>(), 0);
+  EXPECT_FALSE(by_spec["lidar_stall@1+1"]["reaction"].get<std::string>().empty());
+  ASSERT_TRUE(by_spec.count("camera_stall@2+0.5")) << report["faults"].dump();
+  EXPECT_TRUE(by_spec["camera_stall@2+0.5"]["fired"].get<bool>());
 }
 
 TEST(Cli, ShortRunWritesReport) {

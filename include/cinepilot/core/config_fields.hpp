@@ -90,6 +90,9 @@ struct FieldInfo {
   std::size_t min_size = 0, max_size = 0;
   std::vector<std::string> choices;  ///< kChoice, kStringList (empty: any text)
   bool non_empty = false;            ///< kString: "" is refused
+  /// Another spelling of the field with this key (e.g. `*_deg` for `*_rad`): read like any
+  /// key, documented, but neither printed by printYaml nor validated twice.
+  std::string alias_of;
   std::function<Value(const void*)> get;
   std::function<void(void*, const Value&)> set;
 
@@ -270,6 +273,12 @@ class Fields {
     FieldInfo f = base(std::move(key), "", std::move(doc));
     f.kind = Kind::kExternal;
     list_.push_back(std::move(f));
+    return *this;
+  }
+
+  /// Marks the field added last as another spelling of `primary_key`.
+  Fields& aliasOf(std::string primary_key) {
+    list_.back().alias_of = std::move(primary_key);
     return *this;
   }
 
