@@ -2,7 +2,6 @@
 // yaml-cpp is linked PRIVATE to core: no public header includes it.
 #include "cinepilot/core/config_fields.hpp"
 
-#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <set>
@@ -13,16 +12,17 @@
 namespace cinepilot::config {
 namespace {
 
-// The shortest text that reads back as the same double (so a printed config reloads to the
-// same values), integers without an exponent.
+// 15 significant digits: exact for every value a person writes, and idempotent (printing a
+// value read back from its own printout gives the same text), while a unit conversion's last
+// bit (15 deg -> rad -> deg = 14.999999999999998) does not show. Integers without an exponent.
 std::string num(double v) {
   char buf[64];
   if (std::isfinite(v) && v == std::floor(v) && std::abs(v) < 1e15) {
     std::snprintf(buf, sizeof buf, "%.0f", v);
-    return buf;
+  } else {
+    std::snprintf(buf, sizeof buf, "%.15g", v);
   }
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
+  return buf;
 }
 
 std::string join(const std::vector<std::string>& items) {
