@@ -61,6 +61,15 @@ struct Tick {
   std::shared_ptr<const PlannedTrajectory> trajectory;
 };
 
+// A scan for the mapping stage. In lock-step the driver also hands over the pose history as it
+// was when the scan was posted: the mapping stage may then work across several steps (its map
+// becomes visible at the next scan, see the driver) without its input depending on how far the
+// driver has got in the meantime.
+struct ScanJob {
+  std::shared_ptr<const LidarScan> scan;
+  std::shared_ptr<const PoseBuffer> history;  ///< lock-step only; null: read the live history
+};
+
 // The pose history, written by the driver, read by the LiDAR and camera stages.
 class SharedPoses {
  public:
@@ -185,7 +194,7 @@ RunResult Executor::run(PipelineParts& parts) {
 
   // Scans travel by pointer too: the recorder (observer) keeps a reference to the very scan
   // the mapping stage reads instead of copying ~0.5 MB on the driver thread.
-  Inbox<std::shared_ptr<const LidarScan>, OverflowPolicy::kReject> scan_inbox(
+  Inbox<ScanJob, OverflowPolicy::kReject> scan_inbox(
       std::max<std::size_t>(cfg.scan_ring_capacity, 2));
   // Frames travel by pointer: cv::Mat's move is not noexcept, which the ring requires.
   Inbox<std::shared_ptr<CameraImage>, OverflowPolicy::kOverwriteOldest> frame_inbox(2);
@@ -212,10 +221,10 @@ RunResult Executor::run(PipelineParts& parts) {
   double last_occupied_s = -1e300;
   std::thread mapping_thread([&] {
     nameThisThread("cp-mapping");
-    consume(scan_inbox, stop, false, nullptr, [&](std::shared_ptr<const LidarScan>& scan_ptr) {
+    consume(scan_inbox, stop, false, nullptr, [&](ScanJob& job) {
       guarded("mapping", live_mapping, failure, wall, throw_mapping, [&] {
-        const LidarScan& scan = *scan_ptr;
-        PoseBuffer history = poses.copy();
+        const LidarScan& scan = *job.scan;
+        PoseBuffer history = job.history ? *job.history : poses.copy();
         if (realtime_) {
           // The revolution may end a few ms after the newest telemetry sample: wait for it
           // (bounded), rather than dropping the scan as "too new".
@@ -332,7 +341,7 @@ RunResult Executor::run(PipelineParts& parts) {
           } else {
             auto scan = std::make_shared<const LidarScan>(std::move(*msg));
             if (observer) observer->onScan(scan);
-            inbox.post(std::move(scan));
+            inbox.post(ScanJob{std::move(scan), nullptr});
           }
         }
       } catch (const std::exception& e) {
@@ -379,12 +388,19 @@ RunResult Executor::run(PipelineParts& parts) {
           }
         }
       };
-      auto waitAllIdle = [&] {
-        scan_inbox.waitIdle();
+      // Lock-step: every stage but mapping finishes its message within the step. The mapping
+      // stage may work on until the next scan is due: the driver waits for it only then, and
+      // only then takes its newest map (`visible_map`), so the planner, the control stage and
+      // the evaluator see each scan's map from the next scan's step on (one LiDAR period of
+      // modelled mapping latency) whatever the threads' timing. Its 20-40 ms per scan (more at
+      // 0.5 m) then overlaps the other stages' steps instead of stalling every stage.
+      auto waitIdleExceptMapping = [&] {
         frame_inbox.waitIdle();
         plan_inbox.waitIdle();
         control_inbox.waitIdle();
       };
+      std::shared_ptr<const MapSnapshot> visible_map = map_snapshot.load();
+      bool mapping_throw_due = false;
       pullDue(static_cast<double>(k_first) * dt);
 
       std::optional<VehicleState> last_state;
@@ -448,11 +464,15 @@ RunResult Executor::run(PipelineParts& parts) {
         lidar_stalled.store(activeFault(FaultType::kLidarStall, t) != nullptr);
         camera_stalled.store(activeFault(FaultType::kCameraStall, t) != nullptr);
         if (FaultReport* f = activeFault(FaultType::kStageThrow, t)) {
-          std::atomic<bool>* flag = f->fault.stage == "mapping"    ? &throw_mapping
-                                    : f->fault.stage == "vision"   ? &throw_vision
-                                    : f->fault.stage == "planning" ? &throw_planning
-                                                                   : &throw_control;
-          flag->store(true, std::memory_order_release);
+          if (f->fault.stage == "mapping" && !realtime_) {
+            mapping_throw_due = true;  // handed over with the next scan (lock-step timing)
+          } else {
+            std::atomic<bool>* flag = f->fault.stage == "mapping"    ? &throw_mapping
+                                      : f->fault.stage == "vision"   ? &throw_vision
+                                      : f->fault.stage == "planning" ? &throw_planning
+                                                                     : &throw_control;
+            flag->store(true, std::memory_order_release);
+          }
         }
         if (FaultReport* f = activeFault(FaultType::kLidarStall, t)) {
           f->messages_withheld += pending_scans.size();
@@ -465,12 +485,20 @@ RunResult Executor::run(PipelineParts& parts) {
           f->messages_withheld += pending_frames.size();
           pending_frames.clear();
         }
+        if (!realtime_ && !pending_scans.empty()) {
+          scan_inbox.waitIdle();  // the previous scan's map is complete: make it visible
+          visible_map = map_snapshot.load();
+          if (mapping_throw_due) throw_mapping.store(true, std::memory_order_release);
+        }
+        const std::shared_ptr<const PoseBuffer> history_now =
+            realtime_ || pending_scans.empty() ? nullptr
+                                               : std::make_shared<const PoseBuffer>(poses.copy());
         for (auto& scan : pending_scans) {
           last_scan_t.store(scan.timestamp);
           scans_in.fetch_add(1);
           auto shared = std::make_shared<const LidarScan>(std::move(scan));
           if (observer) observer->onScan(shared);
-          scan_inbox.post(std::move(shared));
+          scan_inbox.post(ScanJob{std::move(shared), history_now});
         }
         pending_scans.clear();
         for (auto& frame : pending_frames) {
@@ -481,7 +509,8 @@ RunResult Executor::run(PipelineParts& parts) {
           frame_inbox.post(std::move(image));
         }
         pending_frames.clear();
-        const std::shared_ptr<const MapSnapshot> map_now = map_snapshot.load();
+        if (realtime_) visible_map = map_snapshot.load();
+        const std::shared_ptr<const MapSnapshot> map_now = visible_map;
         const bool plan_due = t + 1e-9 >= next_plan;
         const bool control_due = t + 1e-9 >= next_control;
         if (plan_due || control_due) {
@@ -543,9 +572,10 @@ RunResult Executor::run(PipelineParts& parts) {
         if (realtime_) {
           wall.sleepUntil(t + dt);
         } else {
-          waitAllIdle();
+          waitIdleExceptMapping();
         }
       }
+      if (!realtime_) scan_inbox.waitIdle();  // a lock-step run ends with its last scan mapped
     } catch (const std::exception& e) {
       failure.set(RunStatus::kSourceFailed, "driver", e.what());
     }
