@@ -16,7 +16,6 @@ build="$root/build-fuzz"
 seconds=60
 jobs="$(nproc)"
 keep=0
-max_len=16384
 targets=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -40,8 +39,15 @@ if ! command -v "$cxx" >/dev/null 2>&1; then
   exit 2
 fi
 
+# ccache (when installed) makes a rebuild after a small edit cheap (CI starts from a clean
+# build dir; the cache survives between runs on the same machine).
+launcher=()
+if command -v ccache >/dev/null 2>&1; then
+  launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+fi
 # -O1 -g without NDEBUG: assertions (ours and Eigen's) stay on as extra oracles.
 cmake -S "$root" -B "$build" -G Ninja -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
+  "${launcher[@]}" \
   -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
   -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g" \
   -DCINEPILOT_SANITIZE=address -DCINEPILOT_BUILD_FUZZERS=ON -DCINEPILOT_BUILD_TESTS=OFF \
@@ -71,15 +77,26 @@ scratch="$(mktemp -d "${TMPDIR:-/tmp}/cinepilot-fuzz.XXXXXX")"
 status=0
 lines=()
 for t in "${targets[@]}"; do
+  # A target may raise the input size limit (`// fuzz-max-len: N` in its source).
+  max_len=16384
+  [ -f "$build/fuzz/$t.max_len" ] && max_len="$(cat "$build/fuzz/$t.max_len")"
   corpus="$scratch/$t/corpus"
   findings="$build/findings/$t"
   mkdir -p "$corpus" "$findings"
   n=0
-  while IFS= read -r seed; do
-    [ -f "$seed" ] || continue
-    n=$((n + 1))
-    # Cropped to the fuzzer's max_len (a long recording's first packets are seed enough).
-    head -c "$max_len" "$seed" > "$corpus/seed-$n-$(basename "$seed")"
+  # A line is a seed file or a directory of generated seeds (fuzz/<name>_seeds.cpp output).
+  while IFS= read -r entry; do
+    if [ -d "$entry" ]; then
+      files=("$entry"/*)
+    else
+      files=("$entry")
+    fi
+    for seed in "${files[@]}"; do
+      [ -f "$seed" ] || continue
+      n=$((n + 1))
+      # Cropped to the fuzzer's max_len (a long recording's first packets are seed enough).
+      head -c "$max_len" "$seed" > "$corpus/seed-$n-$(basename "$seed")"
+    done
   done < "$build/fuzz/$t.seeds"
   # Dictionary: the keys the seeds use (YAML targets profit; harmless for binary ones).
   dict="$scratch/$t/keys.dict"
