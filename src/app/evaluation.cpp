@@ -11,6 +11,7 @@
 
 #include "cinepilot/core/atomic_file.hpp"
 #include "cinepilot/core/log.hpp"
+#include "cinepilot/vision/dnn_detector.hpp"
 
 namespace cinepilot::app {
 
@@ -61,6 +62,12 @@ Evaluation SimEvaluator::finish(const std::vector<runtime::FrameRecord>& frames)
     if (!truth.line_of_sight_clear) ++eval_.frames_occluded;
     if (truth.box_px) ++eval_.frames_actor_in_image;
     eval_.actor_truth_per_frame.emplace_back(f.timestamp, truth.actor_W.head<2>());
+    Evaluation::FrameBoxTruth b;
+    b.t_s = f.timestamp;
+    b.true_box_px = truth.box_px;
+    b.detectable = truth.detectable;
+    if (f.tracked && f.box_px && truth.box_px) b.iou = vision::iou(*f.box_px, *truth.box_px);
+    eval_.box_truth_per_frame.push_back(b);
     if (f.estimate_valid) {
       se += (f.estimate_W - truth.actor_W.head<2>()).squaredNorm();
       ++est_n;

@@ -10,6 +10,7 @@
 #include "cinepilot/app/app.hpp"
 #include "cinepilot/core/atomic_file.hpp"
 #include "cinepilot/sim/world.hpp"
+#include "cinepilot/vision/tracking_metrics.hpp"
 
 namespace cinepilot::app {
 namespace {
@@ -248,6 +249,61 @@ json sourceJson(const runtime::SourceReport& s) {
               {"last_message_s", s.last_message_s}};
 }
 
+json lossJson(const vision::LossSummary& s) {
+  return json{{"losses", s.losses},
+              {"reacquire_s", s.reacquire_s},
+              {"longest_loss_s", s.longest_loss_s},
+              {"lost_at_end", s.lost_at_end},
+              {"open_loss_s", s.open_loss_s}};
+}
+
+// Losses and re-acquisitions: from the tracker's own state (every run), and in simulation from
+// the truth (a frame holds the actor when the tracked box overlaps the true box with IoU >=
+// kHeldIou; claiming a box with less is following the wrong thing).
+json trackingJson(const std::vector<runtime::FrameRecord>& frames, const Evaluation* e,
+                  bool vision_chain) {
+  constexpr double kHeldIou = 0.1;
+  std::vector<vision::TrackFrame> claimed;
+  claimed.reserve(frames.size());
+  for (const auto& f : frames) claimed.push_back({f.timestamp, f.tracked});
+  const vision::LossSummary self = vision::summarizeLosses(claimed);
+  json j;
+  j["tracker"] = lossJson(self);
+  j["tracker"]["claimed_fraction"] =
+      self.frames ? static_cast<double>(self.frames_held) / self.frames : 0.0;
+  if (!e || !vision_chain) {
+    j["truth"] = nullptr;
+    return j;
+  }
+  std::vector<vision::TrackFrame> held;
+  std::size_t wrong = 0, in_image = 0, detectable = 0, claimed_n = 0;
+  for (const Evaluation::FrameBoxTruth& b : e->box_truth_per_frame) {
+    held.push_back({b.t_s, b.iou >= kHeldIou});
+    in_image += b.true_box_px.has_value();
+    detectable += b.detectable;
+  }
+  // Claims by stamp (box_truth_per_frame holds only frames joined with the truth).
+  std::map<long long, bool> claim_at;
+  for (const auto& f : frames) claim_at[std::llround(f.timestamp * 1e6)] = f.tracked;
+  for (const Evaluation::FrameBoxTruth& b : e->box_truth_per_frame) {
+    const auto it = claim_at.find(std::llround(b.t_s * 1e6));
+    if (it == claim_at.end() || !it->second) continue;
+    ++claimed_n;
+    if (b.iou < kHeldIou) ++wrong;
+  }
+  const vision::LossSummary t = vision::summarizeLosses(held);
+  const double n = static_cast<double>(std::max<std::size_t>(held.size(), 1));
+  j["truth"] = lossJson(t);
+  j["truth"]["iou_threshold"] = kHeldIou;
+  j["truth"]["frames"] = held.size();
+  j["truth"]["tracked_fraction"] = t.frames_held / n;
+  j["truth"]["wrong_target_fraction"] = wrong / n;
+  j["truth"]["wrong_target_frames"] = wrong;
+  j["truth"]["actor_in_image_fraction"] = in_image / n;
+  j["truth"]["actor_detectable_fraction"] = detectable / n;
+  return j;
+}
+
 }  // namespace
 
 std::string writeReport(const RunOutcome& o, const RunOptions& options,
@@ -309,6 +365,7 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
   j["plans"] = r.plans.size();
   j["plans_certified_clear"] = certified;
   j["plans_not_certified_clear"] = o.planning.not_certified;
+  j["plans_published_prefix"] = o.planning.published_prefix;  // uncertified: certified prefix flown
   j["planning_skipped"] = {{"no_estimate", o.planning.no_estimate},
                            {"stale_estimate", o.planning.stale_estimate},
                            {"no_map", o.planning.no_map},
@@ -338,6 +395,13 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
               {"distance_budget_voxels", config.mapping.distance_budget.max_voxels}};
   j["tracked_fraction"] =
       r.frames.empty() ? 0.0 : static_cast<double>(tracked) / static_cast<double>(r.frames.size());
+  j["tracking"] = trackingJson(r.frames, o.evaluation ? &*o.evaluation : nullptr,
+                               ctx.actor_mode == "vision");
+  if (o.evaluation && ctx.actor_mode == "vision") {
+    // In simulation a frame counts as tracked only when the tracked box is on the actor (the
+    // tracker's own claim is tracking.tracker.claimed_fraction).
+    j["tracked_fraction"] = j["tracking"]["truth"]["tracked_fraction"];
+  }
   if (o.evaluation) {
     const Evaluation& e = *o.evaluation;
     double shot_err = 0;
@@ -405,8 +469,10 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
                             {"certified", p.certified_clear}});
   }
   std::map<long long, Eigen::Vector2d> truth_at;
+  std::map<long long, const Evaluation::FrameBoxTruth*> box_truth_at;
   if (o.evaluation) {
     for (const auto& [t, xy] : o.evaluation->actor_truth_per_frame) truth_at[std::llround(t * 1e6)] = xy;
+    for (const auto& b : o.evaluation->box_truth_per_frame) box_truth_at[std::llround(b.t_s * 1e6)] = &b;
     for (const auto& s : o.evaluation->truth) {
       drone_series.push_back({{"t", s.t_s}, {"x", s.drone_W.x()}, {"y", s.drone_W.y()},
                               {"z", s.drone_W.z()}, {"actor_x", s.actor_W.x()},
@@ -418,6 +484,15 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
     if (f.estimate_valid) a["est"] = {f.estimate_W.x(), f.estimate_W.y()};
     if (const auto it = truth_at.find(std::llround(f.timestamp * 1e6)); it != truth_at.end()) {
       a["truth"] = {it->second.x(), it->second.y()};
+    }
+    if (f.box_px) a["box_px"] = {f.box_px->x, f.box_px->y, f.box_px->width, f.box_px->height};
+    if (const auto it = box_truth_at.find(std::llround(f.timestamp * 1e6)); it != box_truth_at.end()) {
+      const Evaluation::FrameBoxTruth& b = *it->second;
+      if (b.true_box_px) {
+        a["true_box_px"] = {b.true_box_px->x, b.true_box_px->y, b.true_box_px->width,
+                            b.true_box_px->height};
+      }
+      a["iou"] = b.iou;
     }
     actor_series.push_back(std::move(a));
   }

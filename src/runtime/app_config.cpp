@@ -115,6 +115,12 @@ planning::PlannerConfig flightPlannerDefaults() {
 vision::VisionConfig flightVisionDefaults() {
   vision::VisionConfig c;
   c.localizer.tracker.detect_every_n_frames = 2;
+  // In flight the detector runs every 2nd frame, so a box unconfirmed for 1 s (7 detector
+  // runs) is a tracker that slid off the actor (docs/vision.md, forest_biker).
+  c.localizer.tracker.max_unconfirmed_s = 1.0;
+  // A target with no forecast to check it against must be seen twice (the simulator's false
+  // positives are single-frame boxes, a real network's mostly too).
+  c.localizer.tracker.acquire_confirmations = 2;
   return c;
 }
 

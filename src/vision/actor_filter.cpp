@@ -50,6 +50,18 @@ void ActorFilter::reset() {
   P_.setIdentity();
   cv_yaw_ = 0;
   cv_yaw_var_ = M_PI * M_PI;
+  has_held_yaw_ = false;
+  held_yaw_ = 0;
+  held_yaw_sigma_ = M_PI;
+  rejections_ = 0;
+}
+
+double ActorFilter::reportedYaw(const Vec& x) const {
+  if (config_.model == MotionModel::kConstantVelocity) return cv_yaw_;
+  // Slow: hold the heading the actor had while it moved (the planner's shot is defined by it;
+  // a wandering yaw makes the drone circle a stopped actor).
+  if (has_held_yaw_ && std::abs(x(2)) < config_.heading_hold_below_mps) return held_yaw_;
+  return wrapAngle(x(3));
 }
 
 void ActorFilter::setModel(MotionModel model) {
@@ -64,8 +76,9 @@ Eigen::Matrix2d ActorFilter::measurementCovariance(double range_m, double depres
                                                    double focal_px) const {
   const double f = focal_px > 0 ? focal_px : 500.0;
   const double range = std::isfinite(range_m) ? std::max(range_m, 0.0) : config_.meas_max_sigma_m;
-  const double lateral = std::min(
-      config_.meas_base_sigma_m + config_.meas_pixel_sigma_px * range / f, config_.meas_max_sigma_m);
+  const double lateral =
+      std::min(config_.meas_base_sigma_m + config_.meas_pixel_sigma_px * range / f,
+               config_.meas_max_sigma_m);
   const double s = std::sin(std::clamp(depression_rad, 1e-3, M_PI / 2));
   const double along = std::min(lateral / s, config_.meas_max_sigma_m);
   Eigen::Vector2d u = view_dir_W;
@@ -118,9 +131,9 @@ void ActorFilter::predictTo(double stamp_s) {
   const double dt = stamp_s - stamp_s_;
   predictState(dt, x_, P_);
   if (config_.model == MotionModel::kConstantVelocity) {
-    cv_yaw_var_ = std::min(cv_yaw_var_ + config_.heading_random_walk_radps *
-                                             config_.heading_random_walk_radps * dt,
-                           M_PI * M_PI);
+    cv_yaw_var_ = std::min(
+        cv_yaw_var_ + config_.heading_random_walk_radps * config_.heading_random_walk_radps * dt,
+        M_PI * M_PI);
   }
   stamp_s_ = stamp_s;
 }
@@ -162,7 +175,36 @@ bool ActorFilter::updatePosition(double stamp_s, const Eigen::Vector2d& p_W,
   const Eigen::Vector2d y = p_W - x_.head<2>();
   const Eigen::Matrix2d S = H * P * H.transpose() + R_W;
   const Eigen::Matrix2d S_inv = S.inverse();
-  if (config_.gate_chi2 > 0 && (y.transpose() * S_inv * y)(0) > config_.gate_chi2) return false;
+  if (config_.gate_chi2 > 0 && (y.transpose() * S_inv * y)(0) > config_.gate_chi2) {
+    if (++rejections_ < config_.gate_max_rejections) return false;
+    // Persistent disagreement: the state is what is wrong, not the measurements.
+    rejections_ = 0;
+    x_.head<2>() = p_W;
+    P_.row(0).setZero();
+    P_.row(1).setZero();
+    P_.col(0).setZero();
+    P_.col(1).setZero();
+    P_.topLeftCorner<2, 2>() = R_W;
+    const double sv = config_.init_speed_sigma_mps;
+    if (config_.model == MotionModel::kConstantVelocity) {
+      x_.segment<2>(2).setZero();
+      P_.block<2, 5>(2, 0).setZero();
+      P_.block<5, 2>(0, 2).setZero();
+      P_(2, 2) = P_(3, 3) = sv * sv;
+    } else {
+      x_(2) = 0;
+      x_(4) = 0;
+      for (int i : {2, 4}) {
+        P_.row(i).setZero();
+        P_.col(i).setZero();
+      }
+      P_(2, 2) = sv * sv;
+      P_(4, 4) = config_.init_yaw_rate_sigma_radps * config_.init_yaw_rate_sigma_radps;
+    }
+    last_meas_s_ = stamp_s;
+    return true;
+  }
+  rejections_ = 0;
   const Eigen::MatrixXd K = P * H.transpose() * S_inv;
   x_.head(n) += K * y;
   // Joseph form keeps P symmetric positive definite.
@@ -170,7 +212,10 @@ bool ActorFilter::updatePosition(double stamp_s, const Eigen::Vector2d& p_W,
   P = I_KH * P * I_KH.transpose() + K * R_W * K.transpose();
   P_.topLeftCorner(n, n) = 0.5 * (P + P.transpose());
   if (config_.model == MotionModel::kCtrv) {
-    if (x_(2) < 0) {  // negative speed: the same motion with the yaw flipped
+    // A clearly negative speed is the same motion with the yaw flipped; a slightly negative
+    // one is noise around a stop, and flipping on it would swing the heading by pi.
+    if (x_(2) < -config_.heading_hold_below_mps ||
+        (config_.heading_hold_below_mps <= 0 && x_(2) < 0)) {
       x_(2) = -x_(2);
       x_(3) += M_PI;
       Mat J = Mat::Identity();
@@ -178,6 +223,11 @@ bool ActorFilter::updatePosition(double stamp_s, const Eigen::Vector2d& p_W,
       P_ = J * P_ * J.transpose();
     }
     x_(3) = wrapAngle(x_(3));
+    if (config_.heading_hold_below_mps > 0 && x_(2) >= config_.heading_hold_below_mps) {
+      has_held_yaw_ = true;
+      held_yaw_ = x_(3);
+      held_yaw_sigma_ = std::sqrt(std::max(P_(3, 3), 0.0));
+    }
   }
   last_meas_s_ = stamp_s;
   return true;
@@ -225,8 +275,9 @@ ActorState ActorFilter::state() const {
     Eigen::Matrix2d J;  // d(velocity)/d(v, psi)
     J << std::cos(psi), -v * std::sin(psi), std::sin(psi), v * std::cos(psi);
     s.velocity_cov = J * P_.block<2, 2>(2, 2) * J.transpose();
-    s.yaw_rad = psi;
-    s.yaw_sigma_rad = std::sqrt(std::max(P_(3, 3), 0.0));
+    const bool held = has_held_yaw_ && std::abs(v) < config_.heading_hold_below_mps;
+    s.yaw_rad = reportedYaw(x_);
+    s.yaw_sigma_rad = held ? held_yaw_sigma_ : std::sqrt(std::max(P_(3, 3), 0.0));
     s.yaw_rate_radps = x_(4);
   }
   return s;
@@ -244,7 +295,7 @@ ActorForecast ActorFilter::forecast(int n, double dt) const {
   const double z = ground_z_m_ + config_.actor_centre_height_m;
   for (int i = 0; i <= n; ++i) {
     if (i > 0) predictState(dt, x, P);
-    const double yaw = config_.model == MotionModel::kConstantVelocity ? cv_yaw_ : wrapAngle(x(3));
+    const double yaw = reportedYaw(x);
     f.poses.emplace_back(x(0), x(1), z, yaw);
     Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
     C.topLeftCorner<2, 2>() = P.topLeftCorner<2, 2>();

@@ -1,8 +1,11 @@
-#include <algorithm>
 #include "cinepilot/vision/actor_localizer.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <stdexcept>
+
+#include <Eigen/Eigenvalues>
 
 namespace cinepilot::vision {
 
@@ -49,21 +52,44 @@ FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
   if (!bgr.empty() || config_.tracker.backend == "none") {
     // Where the filter expects the actor in this frame: the re-acquisition anchor once the
     // visual tracker has lost it (the gimbal may have turned since the last good box).
+    // Its uncertainty in pixels (largest position sigma over the range) sizes the
+    // re-acquisition gate: a loss of 0.2 s and one of 3 s are not equally well forecast.
     std::optional<cv::Point2d> predicted;
-    if (filter_.initialised()) {
-      const ActorState s = filter_.state();
-      const double dt = std::clamp(stamp_s - s.stamp_s, 0.0, 2.0);
-      const Eigen::Vector2d p = s.position_W + dt * s.velocity_W;
-      const Eigen::Vector3d p_W(p.x(), p.y(), s.ground_z_m + filter_.config().actor_centre_height_m);
-      if (const auto px = camera_.project(T_W_C.inverse() * p_W)) predicted = cv::Point2d(px->x(), px->y());
+    std::optional<double> predicted_sigma_px;
+    if (filter_.initialised() &&
+        stamp_s - filter_.lastMeasurementStamp() <= filter_.config().reset_after_s) {
+      ActorFilter ahead = filter_;  // the filter's own motion model (CTRV curves) to this frame
+      ahead.predictTo(stamp_s);
+      const ActorState s = ahead.state();
+      const Eigen::Vector3d p_W(s.position_W.x(), s.position_W.y(),
+                                s.ground_z_m + ahead.config().actor_centre_height_m);
+      const Eigen::Vector3d p_C = T_W_C.inverse() * p_W;
+      if (const auto px = camera_.project(p_C)) {
+        predicted = cv::Point2d(px->x(), px->y());
+        const double lambda_max = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(
+                                      0.5 * (s.position_cov + s.position_cov.transpose()))
+                                      .eigenvalues()
+                                      .maxCoeff();
+        const double range_m = p_C.norm();
+        if (range_m > 1e-3 && lambda_max >= 0) {
+          predicted_sigma_px = camera_.fx_px * std::sqrt(lambda_max) / range_m;
+        }
+      }
     }
-    r.track = tracker_.update(bgr, stamp_s, predicted);
+    r.track = tracker_.update(bgr, stamp_s, predicted, predicted_sigma_px);
     r.times_ms.detection = r.track.detection_ms;
     r.times_ms.tracking = r.track.tracking_ms;
   }
 
   // A new target: the filter restarts with the model and centre height of its class.
-  if (r.track.track_id != filter_track_id_ && r.track.valid) {
+  // A target found again inside the forecast's gate after a drop is the same actor: the
+  // filter (and its forecast) carries on.
+  const bool same_actor = r.track.acquired_near_forecast && filter_.initialised() &&
+                          (!config_.auto_motion_model ||
+                           motionModelForClass(r.track.class_id) == filter_.config().model);
+  if (r.track.track_id != filter_track_id_ && r.track.valid && same_actor) {
+    filter_track_id_ = r.track.track_id;
+  } else if (r.track.track_id != filter_track_id_ && r.track.valid) {
     filter_track_id_ = r.track.track_id;
     ActorFilterConfig fc = config_.filter;
     if (config_.auto_motion_model) fc.model = motionModelForClass(r.track.class_id);
@@ -81,8 +107,8 @@ FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
   {
     const auto t0 = Clock::now();
     if (r.ground) {
-      r.measurement_cov = filter_.measurementCovariance(
-          r.ground->range_m, r.ground->depression_rad, r.ground->ray_W.head<2>(), camera_.fx_px);
+      r.measurement_cov = filter_.measurementCovariance(r.ground->range_m, r.ground->depression_rad,
+                                                        r.ground->ray_W.head<2>(), camera_.fx_px);
       r.measurement_accepted = filter_.updatePosition(stamp_s, r.ground->p_W.head<2>(),
                                                       r.measurement_cov, r.ground->p_W.z());
     } else {
@@ -104,7 +130,8 @@ FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
     if (filter_.config().model == MotionModel::kConstantVelocity) {
       r.heading_velocity = heading_velocity_.estimate(in);
       if (r.heading_velocity) {
-        filter_.updateHeading(stamp_s, r.heading_velocity->yaw_W_rad, r.heading_velocity->sigma_rad);
+        filter_.updateHeading(stamp_s, r.heading_velocity->yaw_W_rad,
+                              r.heading_velocity->sigma_rad);
       }
     }
     if (heading_cnn_ && r.track.valid && in.bgr) {

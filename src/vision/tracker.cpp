@@ -34,6 +34,9 @@ void validate(const TrackerConfig& c) {
     throw std::invalid_argument("tracker.min_association_iou must be in [0, 1]");
   }
   if (!(c.lost_timeout_s > 0)) throw std::invalid_argument("tracker.lost_timeout_s must be > 0");
+  if (c.acquire_confirmations < 1) {
+    throw std::invalid_argument("tracker.acquire_confirmations must be >= 1");
+  }
   if (c.max_unconfirmed_detections < 1) {
     throw std::invalid_argument("tracker.max_unconfirmed_detections must be >= 1");
   }
@@ -71,8 +74,20 @@ void validate(const TrackerConfig& c) {
   if (!(c.csrt_min_window_px > 0)) {
     throw std::invalid_argument("tracker.csrt_min_window_px must be > 0");
   }
+  if (!(c.resize_below_iou >= 0 && c.resize_below_iou <= 1)) {
+    throw std::invalid_argument("tracker.resize_below_iou must be in [0, 1]");
+  }
+  if (c.resize_after_detections < 1) {
+    throw std::invalid_argument("tracker.resize_after_detections must be >= 1");
+  }
+  if (!(c.max_unconfirmed_s >= 0))
+    throw std::invalid_argument("tracker.max_unconfirmed_s must be >= 0");
+  if (!(c.reacquire_gate_sigmas > 0)) {
+    throw std::invalid_argument("tracker.reacquire_gate_sigmas must be > 0");
+  }
   if (!(c.roi_min_px >= 32)) throw std::invalid_argument("tracker.roi_min_px must be >= 32");
-  if (!(c.roi_box_multiple >= 1)) throw std::invalid_argument("tracker.roi_box_multiple must be >= 1");
+  if (!(c.roi_box_multiple >= 1))
+    throw std::invalid_argument("tracker.roi_box_multiple must be >= 1");
 }
 }  // namespace
 
@@ -83,10 +98,10 @@ void validate(const TrackerConfig& c) {
 struct BoxTracker::Impl {
   TrackerConfig config;
   cv::Ptr<cv::Tracker> tracker;
-  cv::Rect window;       // crop in full-image pixels (fixed between re-anchors)
-  double scale = 1.0;    // crop -> tracker image scale
-  cv::Size box_size;     // tracked box size in tracker pixels
-  cv::Rect2d box_px;     // last box in full-image pixels
+  cv::Rect window;     // crop in full-image pixels (fixed between re-anchors)
+  double scale = 1.0;  // crop -> tracker image scale
+  cv::Size box_size;   // tracked box size in tracker pixels
+  cv::Rect2d box_px;   // last box in full-image pixels
   cv::Mat crop;
   bool initialised = false;
 
@@ -147,20 +162,21 @@ struct BoxTracker::Impl {
       ww = std::max(b.width * config.search_window_scale, config.csrt_min_window_px);
       wh = std::max(b.height * config.search_window_scale, config.csrt_min_window_px);
     } else {
-      scale = std::clamp(config.min_template_px / std::min(b.width, b.height), 1.0,
-                         config.max_upscale);
+      scale =
+          std::clamp(config.min_template_px / std::min(b.width, b.height), 1.0, config.max_upscale);
       ww = b.width * config.search_window_scale;
       wh = b.height * config.search_window_scale;
     }
     if (config.backend == "csrt" && scale == 1.0) {
       // whole frame (set above)
     } else {
-    const cv::Point2d c(b.x + 0.5 * b.width, b.y + 0.5 * b.height);
-    cv::Rect2d w(c.x - 0.5 * ww, c.y - 0.5 * wh, ww, wh);
-    w &= image;
-    window = cv::Rect(static_cast<int>(std::floor(w.x)), static_cast<int>(std::floor(w.y)),
-                      static_cast<int>(std::ceil(w.width)), static_cast<int>(std::ceil(w.height)));
-    window &= cv::Rect(0, 0, bgr.cols, bgr.rows);
+      const cv::Point2d c(b.x + 0.5 * b.width, b.y + 0.5 * b.height);
+      cv::Rect2d w(c.x - 0.5 * ww, c.y - 0.5 * wh, ww, wh);
+      w &= image;
+      window =
+          cv::Rect(static_cast<int>(std::floor(w.x)), static_cast<int>(std::floor(w.y)),
+                   static_cast<int>(std::ceil(w.width)), static_cast<int>(std::ceil(w.height)));
+      window &= cv::Rect(0, 0, bgr.cols, bgr.rows);
     }
     if (window.width < 4 || window.height < 4) return false;
     const cv::Rect local(static_cast<int>(std::lround((b.x - window.x) * scale)),
@@ -187,8 +203,8 @@ BoxTracker& BoxTracker::operator=(BoxTracker&&) noexcept = default;
 
 bool BoxTracker::init(const cv::Mat& bgr, const cv::Rect2d& box_px) {
   impl_->initialised = false;
-  if ((bgr.empty() && impl_->config.backend != "none") || !(box_px.width > 0) || !(box_px.height > 0) || !std::isfinite(box_px.x) ||
-      !std::isfinite(box_px.y)) {
+  if ((bgr.empty() && impl_->config.backend != "none") || !(box_px.width > 0) ||
+      !(box_px.height > 0) || !std::isfinite(box_px.x) || !std::isfinite(box_px.y)) {
     return false;
   }
   return impl_->start(bgr, box_px);
@@ -208,11 +224,10 @@ std::optional<cv::Rect2d> BoxTracker::update(const cv::Mat& bgr) {
   m.box_px = box;
   // Re-anchor the window when the box nears its border (the tracker cannot see past it).
   const double margin_x = 0.5 * box.width, margin_y = 0.5 * box.height;
-  const bool near_edge =
-      (box.x - m.window.x < margin_x && m.window.x > 0) ||
-      (box.y - m.window.y < margin_y && m.window.y > 0) ||
-      (m.window.br().x - box.br().x < margin_x && m.window.br().x < bgr.cols) ||
-      (m.window.br().y - box.br().y < margin_y && m.window.br().y < bgr.rows);
+  const bool near_edge = (box.x - m.window.x < margin_x && m.window.x > 0) ||
+                         (box.y - m.window.y < margin_y && m.window.y > 0) ||
+                         (m.window.br().x - box.br().x < margin_x && m.window.br().x < bgr.cols) ||
+                         (m.window.br().y - box.br().y < margin_y && m.window.br().y < bgr.rows);
   if (near_edge) m.start(bgr, box);
   return box;
 }
@@ -234,10 +249,10 @@ cv::Point2d centreOf(const cv::Rect2d& b) { return {b.x + 0.5 * b.width, b.y + 0
 /// image or has no texture (nothing to compare).
 cv::Mat thumbnail(const cv::Mat& bgr, const cv::Rect2d& box) {
   if (bgr.empty()) return {};
-  const cv::Rect r = cv::Rect(static_cast<int>(std::floor(box.x)), static_cast<int>(std::floor(box.y)),
-                              static_cast<int>(std::ceil(box.width)),
-                              static_cast<int>(std::ceil(box.height))) &
-                     cv::Rect(0, 0, bgr.cols, bgr.rows);
+  const cv::Rect r =
+      cv::Rect(static_cast<int>(std::floor(box.x)), static_cast<int>(std::floor(box.y)),
+               static_cast<int>(std::ceil(box.width)), static_cast<int>(std::ceil(box.height))) &
+      cv::Rect(0, 0, bgr.cols, bgr.rows);
   if (r.width < 2 || r.height < 2) return {};
   cv::Mat small, f;
   cv::resize(bgr(r), small, cv::Size(kThumbPx, kThumbPx), 0, 0, cv::INTER_AREA);
@@ -266,6 +281,8 @@ void ActorTracker::reset() {
   lost_ = false;
   frames_lost_ = 0;
   contradictions_ = 0;
+  size_disagreements_ = 0;
+  detector_runs_unconfirmed_ = 0;
   frames_since_detection_ = 0;
   detector_runs_while_lost_ = 0;
   has_velocity_ = false;
@@ -345,27 +362,60 @@ void ActorTracker::setTarget(const cv::Mat& bgr, const Detection& target, double
     class_id_ = target.class_id;
     score_ = target.score;
     last_stamp_s_ = stamp_s;
+    last_confirmed_s_ = stamp_s;
     learnAppearance(bgr, target.box_px, 1.0);
     ++track_id_;
   }
 }
 
-bool ActorTracker::acquire(const cv::Mat& bgr, const std::vector<Detection>& dets,
-                           double stamp_s) {
+bool ActorTracker::acquire(const cv::Mat& bgr, const std::vector<Detection>& dets, double stamp_s,
+                           const std::optional<cv::Point2d>& near_px, double gate_px) {
+  // With a forecast (the same actor, dropped after a loss): only inside its gate, closest
+  // first; without one: the most confident detection.
   const Detection* best = nullptr;
+  double best_key = 0;
   for (const Detection& d : dets) {
     if (config_.target_class >= 0 && d.class_id != config_.target_class) continue;
     if (d.box_px.height < config_.min_target_height_px) continue;
-    if (!best || d.score > best->score) best = &d;
+    double key = -d.score;
+    if (near_px) {
+      const cv::Point2d c = centreOf(d.box_px);
+      const double dist = std::hypot(c.x - near_px->x, c.y - near_px->y);
+      if (dist > gate_px) {
+        ++stats_.rejected_far;
+        continue;
+      }
+      key = dist / std::max(gate_px, 1e-9) - d.score;
+    }
+    if (!best || key < best_key) best = &d, best_key = key;
   }
-  if (!best) return false;
+  if (!best) {
+    pending_.reset();
+    pending_runs_ = 0;
+    return false;
+  }
+  if (!near_px && config_.acquire_confirmations > 1) {
+    // Nothing to check it against: it must be there again on the next detector runs.
+    const bool same =
+        pending_ && (iou(pending_->box_px, best->box_px) >= config_.min_association_iou);
+    pending_runs_ = same ? pending_runs_ + 1 : 1;
+    pending_ = *best;
+    if (pending_runs_ < config_.acquire_confirmations) return false;
+  }
+  pending_.reset();
+  pending_runs_ = 0;
   const Detection chosen = *best;
   setTarget(bgr, chosen, stamp_s);
   return has_target_;
 }
 
 TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
-                                 const std::optional<cv::Point2d>& predicted_centre_px) {
+                                 const std::optional<cv::Point2d>& predicted_centre_px,
+                                 std::optional<double> predicted_sigma_px) {
+  // An unusable sigma (or none) falls back to the gate's growth per second.
+  const double sigma_px = predicted_sigma_px.value_or(-1.0);
+  const bool have_sigma =
+      predicted_centre_px.has_value() && std::isfinite(sigma_px) && sigma_px >= 0;
   TrackOutput out;
   auto finish = [&](bool valid) {
     out.track_id = track_id_;
@@ -409,11 +459,17 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
     const std::optional<cv::Rect2d> box = box_tracker_.update(bgr);
     if (box) {
       out.appearance = appearanceOf(bgr, *box);
-      if (out.appearance >= config_.track_min_appearance) {
+      if (out.appearance < config_.track_min_appearance) {
+        ++stats_.appearance_losses;
+      } else if (config_.max_unconfirmed_s > 0 && detector_runs_unconfirmed_ >= 2 &&
+                 stamp_s - last_confirmed_s_ > config_.max_unconfirmed_s) {
+        // The detector has looked and not found the target where the tracker says it is:
+        // the tracker is following something else (or the actor is hidden). Stop feeding its
+        // box to the filter; the loss policy (forecast, detector every frame) takes over.
+        ++stats_.unconfirmed_losses;
+      } else {
         tracked = true;
         tracked_box = *box;
-      } else {
-        ++stats_.appearance_losses;
       }
     }
     out.tracking_ms += msSince(t0);
@@ -428,9 +484,9 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
 
   // 2. Detector: on schedule, while lost (every frame), or when there is no target.
   const bool need_detection =
-      detector_ && (!has_target_ || !visual || failed_now ||
-                    (lost_ && config_.detect_every_frame_while_lost) ||
-                    frames_since_detection_ >= config_.detect_every_n_frames);
+      detector_ &&
+      (!has_target_ || !visual || failed_now || (lost_ && config_.detect_every_frame_while_lost) ||
+       frames_since_detection_ >= config_.detect_every_n_frames);
   if (need_detection) {
     const cv::Rect image(0, 0, bgr.cols, bgr.rows);
     // Crop around the forecast while a target is held: small targets keep their pixels in the
@@ -438,12 +494,12 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
     // wrong.
     cv::Rect roi = image;
     const bool use_roi = config_.roi_detection && detector_->acceptsCrops() && has_target_ &&
-                         !bgr.empty() &&
-                         (!lost_ || detector_runs_while_lost_ % 2 == 0);
+                         !bgr.empty() && (!lost_ || detector_runs_while_lost_ % 2 == 0);
     if (use_roi) {
       const cv::Point2d c = out.forecast_centre_px.value_or(centreOf(last_box_));
-      const double side = std::max(config_.roi_min_px,
-                                   config_.roi_box_multiple * std::max(last_box_.width, last_box_.height));
+      const double side =
+          std::max(config_.roi_min_px,
+                   config_.roi_box_multiple * std::max(last_box_.width, last_box_.height));
       const int s = static_cast<int>(std::min<double>(side, std::min(bgr.cols, bgr.rows)));
       const int x = std::clamp(static_cast<int>(std::lround(c.x - 0.5 * s)), 0, bgr.cols - s);
       const int y = std::clamp(static_cast<int>(std::lround(c.y - 0.5 * s)), 0, bgr.rows - s);
@@ -451,8 +507,8 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
     }
     const bool on_roi = use_roi && roi != image;
     const auto t0 = std::chrono::steady_clock::now();
-    std::vector<Detection> dets = on_roi ? detector_->detect(bgr(roi), stamp_s)
-                                         : detector_->detect(bgr, stamp_s);
+    std::vector<Detection> dets =
+        on_roi ? detector_->detect(bgr(roi), stamp_s) : detector_->detect(bgr, stamp_s);
     if (on_roi) {
       for (Detection& d : dets) {
         d.box_px.x += roi.x;
@@ -470,23 +526,43 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
 
     const auto t1 = std::chrono::steady_clock::now();
     if (!has_target_) {
-      if (acquire(bgr, dets, stamp_s)) {
+      // A dropped target whose world forecast is still alive is looked for inside the
+      // forecast's gate only (no jump to another person or car).
+      double gate_px = 0;
+      if (have_sigma) {
+        gate_px =
+            std::max(config_.reacquire_gate_sigmas * sigma_px,
+                     config_.reacquire_distance_diagonals * 2.0 * config_.min_target_height_px);
+        out.gate_px = gate_px;
+      }
+      const std::optional<cv::Point2d> near =
+          have_sigma ? predicted_centre_px : std::optional<cv::Point2d>{};
+      if (acquire(bgr, dets, stamp_s, near, gate_px)) {
         tracked = true;
         tracked_box = last_box_;
         out.associated = true;
+        out.acquired_near_forecast = near.has_value();
+        stats_.gated_acquisitions += near.has_value();
       }
     } else {
       // Gate: around the forecast(s), growing with the time lost.
       const double diag = std::hypot(last_box_.width, last_box_.height);
       const double t_lost = lost_ ? std::max(0.0, stamp_s - lost_since_s_) : 0.0;
-      const double gate_px =
-          diag * (config_.reacquire_distance_diagonals + config_.reacquire_gate_growth_per_s * t_lost);
+      double gate_px = diag * (config_.reacquire_distance_diagonals +
+                               config_.reacquire_gate_growth_per_s * t_lost);
+      if (have_sigma) {
+        // The forecast knows how uncertain it is: its covariance, projected into the image.
+        gate_px = std::max(diag * config_.reacquire_distance_diagonals,
+                           config_.reacquire_gate_sigmas * sigma_px);
+      }
+      out.gate_px = gate_px;
       const cv::Point2d fc = out.forecast_centre_px.value_or(centreOf(last_box_));
       auto distance = [&](const Detection& d) {
         const cv::Point2d c = centreOf(d.box_px);
         double dist = std::hypot(c.x - fc.x, c.y - fc.y);
         if (predicted_centre_px) {
-          dist = std::min(dist, std::hypot(c.x - predicted_centre_px->x, c.y - predicted_centre_px->y));
+          dist = std::min(dist,
+                          std::hypot(c.x - predicted_centre_px->x, c.y - predicted_centre_px->y));
         }
         return dist;
       };
@@ -504,15 +580,36 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
           const double o = iou(d.box_px, tracked_box);
           if (o >= best_iou) best_iou = o, best = &d;
         }
+        if (!best && config_.confirm_by_containment) {
+          // The right target at the wrong size: the detection's centre inside the tracked
+          // box (the best-overlapping such detection).
+          double best_o = -1;
+          for (const Detection& d : dets) {
+            if (!classMatches(d.class_id) || !tracked_box.contains(centreOf(d.box_px))) continue;
+            const double o = iou(d.box_px, tracked_box);
+            if (o > best_o) best_o = o, best = &d;
+          }
+          if (best) best_iou = std::max(best_o, 0.0);
+        }
         if (best) {
           contradictions_ = 0;
           out.associated = true;
           score_ = best->score;
+          last_confirmed_s_ = stamp_s;
+          detector_runs_unconfirmed_ = 0;
           if (class_id_ < 0) class_id_ = best->class_id;
-          if (best_iou >= config_.reinit_on_detection_iou && startBox(bgr, best->box_px)) {
+          size_disagreements_ = best_iou < config_.resize_below_iou ? size_disagreements_ + 1 : 0;
+          const bool resize = size_disagreements_ >= config_.resize_after_detections;
+          if ((best_iou >= config_.reinit_on_detection_iou || resize) &&
+              startBox(bgr, best->box_px)) {
             tracked_box = best->box_px;
+            if (resize) {
+              ++stats_.resizes;
+              size_disagreements_ = 0;
+            }
           }
         } else {
+          ++detector_runs_unconfirmed_;
           // The tracked box no longer looks like the target, and a detection inside the gate
           // does: the tracker may have slid onto background. Several in a row -> switch. (Only
           // when the tracked box itself looks wrong: a neighbour walking beside the target can
@@ -522,7 +619,8 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
           const Detection* rival = nullptr;
           double rival_app = -2;
           for (const Detection& d : dets) {
-            if (!classMatches(d.class_id) || iou(d.box_px, tracked_box) > 0 || !size_ok(d)) continue;
+            if (!classMatches(d.class_id) || iou(d.box_px, tracked_box) > 0 || !size_ok(d))
+              continue;
             if (distance(d) > gate_px) continue;
             const double a = appearanceOf(bgr, d.box_px);
             if (tracked_looks_wrong && a >= config_.reacquire_min_appearance &&
@@ -534,6 +632,8 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
           if (rival && contradictions_ >= config_.max_unconfirmed_detections &&
               startBox(bgr, rival->box_px)) {
             tracked_box = rival->box_px;
+            last_confirmed_s_ = stamp_s;
+            detector_runs_unconfirmed_ = 0;
             score_ = rival->score;
             if (class_id_ < 0) class_id_ = rival->class_id;
             out.associated = true;
@@ -565,6 +665,9 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
         }
         if (best && startBox(bgr, best->det->box_px)) {
           tracked = true;
+          last_confirmed_s_ = stamp_s;
+          detector_runs_unconfirmed_ = 0;
+          size_disagreements_ = 0;
           tracked_box = best->det->box_px;
           score_ = best->det->score;
           if (class_id_ < 0) class_id_ = best->det->class_id;
@@ -592,7 +695,9 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
       contradictions_ = 0;
     }
     noteTracked(tracked_box, stamp_s);
-    learnAppearance(bgr, tracked_box, config_.appearance_learning_rate);
+    if (!config_.learn_appearance_only_when_confirmed || out.associated) {
+      learnAppearance(bgr, tracked_box, config_.appearance_learning_rate);
+    }
   } else if (has_target_ && lost_) {
     ++frames_lost_;
     if (stamp_s - lost_since_s_ > config_.lost_timeout_s) {

@@ -1,5 +1,6 @@
 #include "cinepilot/vision/tracking_metrics.hpp"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -53,9 +54,9 @@ std::vector<std::optional<cv::Rect2d>> parseGroundTruth(std::istream& in, const 
       continue;
     }
     if (blank_run_start) {
-      throw GroundTruthParseError(name + ":" + std::to_string(blank_run_start) +
-                                      ": empty line before the end of the file",
-                                  blank_run_start);
+      throw GroundTruthParseError(
+          name + ":" + std::to_string(blank_run_start) + ": empty line before the end of the file",
+          blank_run_start);
     }
     if (f.size() != 4) {
       throw GroundTruthParseError(name + ":" + std::to_string(line_no) + ": expected 4 numbers " +
@@ -78,7 +79,8 @@ std::vector<std::optional<cv::Rect2d>> parseGroundTruth(std::istream& in, const 
       throw GroundTruthParseError(name + ":" + std::to_string(line_no) + ": infinite value",
                                   line_no);
     }
-    out.push_back(absent ? std::nullopt : std::optional<cv::Rect2d>(cv::Rect2d(v[0], v[1], v[2], v[3])));
+    out.push_back(absent ? std::nullopt
+                         : std::optional<cv::Rect2d>(cv::Rect2d(v[0], v[1], v[2], v[3])));
   }
   if (in.bad()) throw GroundTruthParseError(name + ": read error", line_no);
   return out;
@@ -139,6 +141,37 @@ OnePassMetrics evaluateOnePass(const std::vector<std::optional<cv::Rect2d>>& pre
   }
   m.auc = sum / n_thr;
   return m;
+}
+
+LossSummary summarizeLosses(const std::vector<TrackFrame>& frames) {
+  LossSummary s;
+  bool acquired = false, lost = false;
+  double lost_since_s = 0, last_stamp_s = -std::numeric_limits<double>::infinity();
+  for (const TrackFrame& f : frames) {
+    if (!std::isfinite(f.stamp_s) || f.stamp_s < last_stamp_s) continue;
+    last_stamp_s = f.stamp_s;
+    ++s.frames;
+    if (f.held) {
+      ++s.frames_held;
+      if (lost) {
+        const double d = f.stamp_s - lost_since_s;
+        s.reacquire_s.push_back(d);
+        s.longest_loss_s = std::max(s.longest_loss_s, d);
+        lost = false;
+      }
+      acquired = true;
+    } else if (acquired && !lost) {
+      lost = true;
+      lost_since_s = f.stamp_s;
+      ++s.losses;
+    }
+  }
+  if (lost) {
+    s.lost_at_end = true;
+    s.open_loss_s = last_stamp_s - lost_since_s;
+    s.longest_loss_s = std::max(s.longest_loss_s, s.open_loss_s);
+  }
+  return s;
 }
 
 }  // namespace cinepilot::vision

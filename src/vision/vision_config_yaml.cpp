@@ -196,7 +196,22 @@ const config::Fields<VisionConfig>& visionConfigFields() {
         .number("tracker.roi_min_px", t(&T::roi_min_px), "px", closed(32, 4096),
                 "smallest detection crop")
         .number("tracker.roi_box_multiple", t(&T::roi_box_multiple), "", closed(1, 100),
-                "detection crop in box sizes");
+                "detection crop in box sizes")
+        .flag("tracker.confirm_by_containment", t(&T::confirm_by_containment),
+              "a detection centred inside the tracked box confirms it (wrong size)")
+        .number("tracker.resize_below_iou", t(&T::resize_below_iou), "", closed(0, 1),
+                "confirmations below this IoU count towards re-sizing the box")
+        .number("tracker.resize_after_detections", t(&T::resize_after_detections), "",
+                closed(1, 1000), "that many in a row: re-initialise on the detection's box")
+        .number("tracker.max_unconfirmed_s", t(&T::max_unconfirmed_s), "s", closed(0, 3600),
+                "tracker box not confirmed by a detection this long: lost (0: never)")
+        .flag("tracker.learn_appearance_only_when_confirmed",
+              t(&T::learn_appearance_only_when_confirmed),
+              "learn the thumbnail only on frames a detection confirmed")
+        .number("tracker.acquire_confirmations", t(&T::acquire_confirmations), "",
+                closed(1, 1000), "detector runs in a row that must see a new, unforecast target")
+        .number("tracker.reacquire_gate_sigmas", t(&T::reacquire_gate_sigmas), "",
+                leftOpen(0, 100), "re-acquisition gate in forecast sigmas (image)");
 
     f.section("ground", "ray-casting the box to the ground");
     f.number(
@@ -261,6 +276,10 @@ const config::Fields<VisionConfig>& visionConfigFields() {
                 "Mahalanobis gate of a measurement")
         .number("filter.reset_after_s", k(&F::reset_after_s), "s", leftOpen(0, 3600),
                 "no measurement this long: the filter restarts")
+        .number("filter.gate_max_rejections", k(&F::gate_max_rejections), "", closed(1, 1000),
+                "gated out this many times in a row: re-anchor on the next measurement")
+        .number("filter.heading_hold_below_mps", k(&F::heading_hold_below_mps), "m/s",
+                closed(0, 100), "CTRV: slower than this, the last moving heading is held")
         .number(
             "filter.person_centre_height_m",
             [](V & c) -> auto& { return c.localizer.person_centre_height_m; }, "m", closed(0, 10),

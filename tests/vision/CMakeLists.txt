@@ -5,7 +5,7 @@ set(_vision_defs
   CINEPILOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   CINEPILOT_SHARED_MODELS_DIR="${PROJECT_SOURCE_DIR}/../shared/models"
   CINEPILOT_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
-foreach(name detector tracker tracking_eval ground_projector actor_filter gimbal localizer config)
+foreach(name detector tracker loss_policy stopped_actor tracking_eval ground_projector actor_filter gimbal localizer config)
   cinepilot_add_test(vision ${name} LIBS cinepilot::vision TIMEOUT 120)
   target_compile_definitions(vision_${name}_test PRIVATE ${_vision_defs})
 endforeach()

@@ -9,6 +9,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -38,6 +39,15 @@ struct Evaluation {
   std::size_t frames_joined = 0, frames_occluded = 0, frames_actor_in_image = 0;
   double actor_rmse_m = -1;  ///< estimate vs truth over frames with an estimate (-1: none)
   std::vector<std::pair<double, Eigen::Vector2d>> actor_truth_per_frame;
+  /// Per joined frame: the simulator's true box (empty when the actor does not project into
+  /// the image) and the IoU of the tracked box with it (0 without a tracked or a true box).
+  struct FrameBoxTruth {
+    double t_s = 0;
+    std::optional<cv::Rect2d> true_box_px;
+    bool detectable = false;  ///< in the image and the line of sight is clear
+    double iou = 0;
+  };
+  std::vector<FrameBoxTruth> box_truth_per_frame;
 };
 
 class SimEvaluator final : public runtime::RunHooks {

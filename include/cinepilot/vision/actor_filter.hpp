@@ -21,25 +21,35 @@ MotionModel motionModelForClass(int class_id);
 struct ActorFilterConfig {
   MotionModel model = MotionModel::kConstantVelocity;
   // Constant velocity (people): white-acceleration process noise.
-  double cv_accel_sigma_mps2 = 0.3;        ///< [m/s^2] per axis
+  double cv_accel_sigma_mps2 = 0.3;  ///< [m/s^2] per axis
   // CTRV (vehicles).
-  double ctrv_accel_sigma_mps2 = 1.0;      ///< [m/s^2] longitudinal
+  double ctrv_accel_sigma_mps2 = 1.0;        ///< [m/s^2] longitudinal
   double ctrv_yaw_accel_sigma_radps2 = 0.3;  ///< [rad/s^2]
   // Initial uncertainty.
   double init_speed_sigma_mps = 1.5;       ///< [m/s] initial velocity / speed sigma
   double init_yaw_sigma_rad = 3.0;         ///< [rad] CTRV initial yaw sigma (unknown)
   double init_yaw_rate_sigma_radps = 0.5;  ///< [rad/s]
   // Measurement noise of a ground-projected box (see measurementCovariance).
-  double meas_base_sigma_m = 0.15;         ///< [m] floor of the position noise
-  double meas_pixel_sigma_px = 2.0;        ///< [px] box bottom-centre jitter
-  double meas_max_sigma_m = 30.0;          ///< [m] cap on either axis
+  double meas_base_sigma_m = 0.15;   ///< [m] floor of the position noise
+  double meas_pixel_sigma_px = 2.0;  ///< [px] box bottom-centre jitter
+  double meas_max_sigma_m = 30.0;    ///< [m] cap on either axis
   // Heading.
   double heading_random_walk_radps = 0.5;  ///< [rad/sqrt(s)] drift of the CV heading estimate
   /// Mahalanobis gate (chi^2, 2 dof) on position measurements; larger innovations are rejected.
   /// <= 0 disables the gate.
   double gate_chi2 = 30.0;
-  double reset_after_s = 3.0;              ///< [s] no measurement for this long -> re-initialise
-  double actor_centre_height_m = 0.9;      ///< [m] actor centre above the ground (forecast z)
+  /// This many position measurements gated out in a row -> the filter re-anchors on the next
+  /// one (position from it, speed 0 with init_speed_sigma_mps, heading kept): a filter whose
+  /// forecast has left the actor (a bike braking hard, a wrong turn) would otherwise reject
+  /// every later measurement until reset_after_s. >= 1.
+  int gate_max_rejections = 5;
+  double reset_after_s = 3.0;  ///< [s] no measurement for this long -> re-initialise
+  /// [m/s] CTRV: below this speed the heading is not observable from positions (a stopped
+  /// bike's speed estimate wanders around 0 and its yaw with it, and folding a negative
+  /// speed flips it by pi): the reported and forecast yaw hold the last one seen above this
+  /// speed, and only a speed below -this is folded into yaw + pi. 0: no hold (old behaviour).
+  double heading_hold_below_mps = 1.0;
+  double actor_centre_height_m = 0.9;  ///< [m] actor centre above the ground (forecast z)
 };
 
 /// Filtered actor state in W (ground plane).
@@ -47,10 +57,10 @@ struct ActorState {
   double stamp_s = 0;
   Eigen::Vector2d position_W = Eigen::Vector2d::Zero();  ///< [m]
   Eigen::Vector2d velocity_W = Eigen::Vector2d::Zero();  ///< [m/s]
-  double yaw_rad = 0;              ///< [rad] fused heading in W
-  double yaw_sigma_rad = M_PI;     ///< [rad]
-  double yaw_rate_radps = 0;       ///< [rad/s] (CTRV only; 0 for CV)
-  double ground_z_m = 0;           ///< [m] ground height under the actor (last measurement)
+  double yaw_rad = 0;                                    ///< [rad] fused heading in W
+  double yaw_sigma_rad = M_PI;                           ///< [rad]
+  double yaw_rate_radps = 0;                             ///< [rad/s] (CTRV only; 0 for CV)
+  double ground_z_m = 0;  ///< [m] ground height under the actor (last measurement)
   Eigen::Matrix2d position_cov = Eigen::Matrix2d::Identity();  ///< [m^2]
   Eigen::Matrix2d velocity_cov = Eigen::Matrix2d::Identity();  ///< [m^2/s^2]
 };
@@ -83,6 +93,8 @@ class ActorFilter {
   void predictTo(double stamp_s);
 
   bool initialised() const { return initialised_; }
+  /// [s] stamp of the last accepted position measurement (meaningless before initialisation).
+  double lastMeasurementStamp() const { return last_meas_s_; }
   void reset();
   ActorState state() const;
   const ActorFilterConfig& config() const { return config_; }
@@ -111,6 +123,12 @@ class ActorFilter {
   // Separate heading estimate of the CV model.
   double cv_yaw_ = 0;
   double cv_yaw_var_ = M_PI * M_PI;
+  // CTRV: the last yaw seen while moving (heading_hold_below_mps).
+  bool has_held_yaw_ = false;
+  double held_yaw_ = 0;
+  double held_yaw_sigma_ = M_PI;
+  int rejections_ = 0;  // position measurements gated out in a row
+  double reportedYaw(const Vec& x) const;
 };
 
 }  // namespace cinepilot::vision

@@ -17,7 +17,8 @@ namespace cinepilot::vision {
 /// A malformed ground-truth file; `line()` is 1-based.
 class GroundTruthParseError : public std::runtime_error {
  public:
-  GroundTruthParseError(const std::string& what, int line) : std::runtime_error(what), line_(line) {}
+  GroundTruthParseError(const std::string& what, int line)
+      : std::runtime_error(what), line_(line) {}
   int line() const { return line_; }
 
  private:
@@ -43,14 +44,14 @@ struct OnePassOptions {
 };
 
 struct OnePassMetrics {
-  int frames_scored = 0;     ///< frames with a ground-truth box (absent rows are not scored)
-  int frames_absent = 0;     ///< ground-truth rows marking the target absent
-  int frames_tracked = 0;    ///< scored frames where the tracker reported a box
-  double precision = 0;      ///< fraction of scored frames with centre error <= threshold
-  double success = 0;        ///< fraction with IoU > success_iou
-  double auc = 0;            ///< mean success over the thresholds (area under the plot)
-  int auc_thresholds = 0;    ///< number of thresholds used for `auc`
-  double tracked_fraction = 0;  ///< frames_tracked / frames_scored
+  int frames_scored = 0;            ///< frames with a ground-truth box (absent rows are not scored)
+  int frames_absent = 0;            ///< ground-truth rows marking the target absent
+  int frames_tracked = 0;           ///< scored frames where the tracker reported a box
+  double precision = 0;             ///< fraction of scored frames with centre error <= threshold
+  double success = 0;               ///< fraction with IoU > success_iou
+  double auc = 0;                   ///< mean success over the thresholds (area under the plot)
+  int auc_thresholds = 0;           ///< number of thresholds used for `auc`
+  double tracked_fraction = 0;      ///< frames_tracked / frames_scored
   double mean_centre_error_px = 0;  ///< over frames with a reported box (NaN if none)
   std::vector<double> success_curve;  ///< success at each threshold
 };
@@ -62,6 +63,30 @@ struct OnePassMetrics {
 OnePassMetrics evaluateOnePass(const std::vector<std::optional<cv::Rect2d>>& predicted,
                                const std::vector<std::optional<cv::Rect2d>>& truth,
                                const OnePassOptions& options = {});
+
+/// One frame of a tracker's output over a run, for the loss / re-acquisition summary.
+struct TrackFrame {
+  double stamp_s = 0;  ///< [s] capture time (non-decreasing)
+  bool held = false;   ///< the target is held in this frame (what "held" means is the caller's)
+};
+
+/// Losses of a target over a run and how long each took to get back.
+struct LossSummary {
+  int frames = 0;  ///< frames summarised
+  int frames_held = 0;
+  int losses = 0;  ///< transitions held -> not held (after the first held frame)
+  /// [s] per completed loss: stamp of the frame that held the target again minus the stamp of
+  /// the first frame without it (the loss still open at the end of the run is not in here).
+  std::vector<double> reacquire_s;
+  bool lost_at_end = false;  ///< the last loss had not ended when the run ended
+  double open_loss_s = 0;    ///< [s] length of that open loss (last stamp - its first frame)
+  /// [s] the longest loss, the open one at the end included (0 without losses).
+  double longest_loss_s = 0;
+};
+
+/// Summarises held / not-held frames into losses. Frames before the target was first held
+/// are not a loss (nothing was acquired yet). Frames with a decreasing stamp are skipped.
+LossSummary summarizeLosses(const std::vector<TrackFrame>& frames);
 
 /// Distance between box centres [px].
 double centreDistance(const cv::Rect2d& a, const cv::Rect2d& b);

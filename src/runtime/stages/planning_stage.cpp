@@ -38,7 +38,11 @@ ActorForecast rebaseForecast(const ActorForecast& f, double t_now, int n, double
 }
 
 PlanningStage::PlanningStage(const planning::PlannerConfig& planner, const Config& config)
-    : config_(config), planner_config_(planner), planner_(planner) {}
+    : config_(config),
+      planner_config_(planner),
+      planner_(planner),
+      certifier_(planning::ObstacleCostConfig{
+          planner.epsilon_obstacle_m, planner.obstacle_samples_per_segment, planner.dt, 0.0}) {}
 
 PlanningStage::Output PlanningStage::step(const Input& in) {
   Output out;
@@ -61,8 +65,8 @@ PlanningStage::Output PlanningStage::step(const Input& in) {
   }
   const ActorForecast f =
       rebaseForecast(in.estimate->forecast, in.timestamp, planner_config_.n, planner_config_.dt);
-  const planning::PlanResult r = planner_.plan(in.state.position_W, f, config_.shot,
-                                               *in.map->field, previous_ ? &*previous_ : nullptr);
+  const planning::PlanResult r = planner_.plan(in.state.position_W, f, config_.shot, *in.map->field,
+                                               previous_ ? &*previous_ : nullptr);
   PlanRecord rec;
   rec.timestamp = in.timestamp;
   rec.solve_ms = r.solve_ms;
@@ -82,18 +86,45 @@ PlanningStage::Output PlanningStage::step(const Input& in) {
     return out;
   }
   previous_ = r.trajectory;
+  Trajectory flown = r.trajectory;
   if (!r.path_certified_clear) {
-    // Never fly a plan that crosses a known obstacle or unknown space.
-    ++counters_.not_certified;
-    out.record = rec;
-    return out;
+    // Never fly a plan that crosses a known obstacle or unknown space, but its certified
+    // beginning may be flown: the longest prefix q0 -> q_1 .. q_k that is certified
+    // (certification of a prefix is implied by that of a longer one, so bisect).
+    const int min_k =
+        config_.min_certified_prefix_s > 0
+            ? static_cast<int>(std::ceil(config_.min_certified_prefix_s / flown.dt - 1e-9))
+            : flown.size() + 1;
+    int lo = 0, hi = flown.size();  // prefix lo is certified (0: nothing), hi is not
+    if (min_k <= flown.size()) {
+      while (hi - lo > 1) {
+        const int mid = (lo + hi) / 2;
+        if (certifier_.pathCertifiedClear(flown.waypoints.topRows(mid), in.state.position_W,
+                                          *in.map->field)) {
+          lo = mid;
+        } else {
+          hi = mid;
+        }
+      }
+    }
+    if (lo < min_k) {
+      log::debug("planner: not certified at t={:.2f}: q0 d={:.2f} prefix {} (q1 d={:.2f})",
+                 in.timestamp, in.map->field->distance(in.state.position_W), lo,
+                 in.map->field->distance(flown.waypoints.row(0).transpose()));
+      ++counters_.not_certified;
+      out.record = rec;
+      return out;
+    }
+    flown.waypoints.conservativeResize(lo, Eigen::NoChange);
+    if (!flown.yaw.empty()) flown.yaw.resize(static_cast<std::size_t>(lo));
+    ++counters_.published_prefix;
   }
-  rec.certified_clear = true;
+  rec.certified_clear = r.path_certified_clear;  // a prefix is published, the plan was not
   ++counters_.published;
   out.record = rec;
   auto planned = std::make_shared<PlannedTrajectory>();
   planned->timestamp = in.timestamp;
-  planned->trajectory = r.trajectory;
+  planned->trajectory = std::move(flown);
   planned->q0_W = in.state.position_W;
   out.publish = std::move(planned);
   return out;

@@ -9,7 +9,10 @@
 ///    camera has stalled: the control stage then holds once the last plan is stale);
 ///  - no plan without a map, or with one older than `max_map_age_s` (the LiDAR has stalled);
 ///  - never publish a plan whose path is not certified clear of known obstacles and unknown
-///    space (the control stage keeps flying the previous one, or holds).
+///    space. A plan certified only for its first `min_certified_prefix_s` or more is
+///    published cut to that certified prefix (the vehicle flies into the known free space and
+///    stops at its end at worst); shorter -> nothing is published (the control stage keeps
+///    flying the previous one, or holds).
 
 #include <cstdint>
 #include <memory>
@@ -17,6 +20,7 @@
 
 #include "cinepilot/msg/stage_messages.hpp"
 #include "cinepilot/msg/vehicle_state.hpp"
+#include "cinepilot/planning/obstacle.hpp"
 #include "cinepilot/planning/trajectory_planner.hpp"
 #include "cinepilot/runtime/records.hpp"
 
@@ -36,6 +40,12 @@ class PlanningStage {
     /// false: never plan (`--hover`: the vehicle holds its position while the vision chain
     /// tracks the actor, the paper's localisation experiment).
     bool enabled = true;
+    /// [s] publish the certified prefix of an uncertified plan when it lasts at least this
+    /// long (<= 0: never, only fully certified plans). A 10 s plan chasing an actor that rides
+    /// away at 7 m/s reaches 70 m ahead, far into space the LiDAR has not seen through the
+    /// trees; without prefixes the drone held its start for 60 s in forest_biker even with the
+    /// true actor (docs/vision.md).
+    double min_certified_prefix_s = 1.0;
   };
   struct Input {
     double timestamp = 0;  ///< [s] now
@@ -50,6 +60,7 @@ class PlanningStage {
   struct Counters {
     std::uint64_t no_estimate = 0, stale_estimate = 0, no_map = 0, stale_map = 0;
     std::uint64_t invalid_input = 0, not_certified = 0, published = 0;
+    std::uint64_t published_prefix = 0;  ///< of `published`: cut to their certified prefix
   };
 
   /// @throws std::invalid_argument when the planner config is invalid.
@@ -63,6 +74,7 @@ class PlanningStage {
   Config config_;
   planning::PlannerConfig planner_config_;
   planning::TrajectoryPlanner planner_;
+  planning::ObstacleCost certifier_;
   std::optional<Trajectory> previous_;
   Counters counters_;
 };

@@ -1,0 +1,234 @@
+// The loss policy of ActorTracker (docs/vision.md, "Losing and finding the actor"): a tracker
+// box the detector does not confirm is distrusted, a box of the wrong size is corrected by a
+// containing detection, a lost target is re-acquired only inside the forecast's gate, a new
+// target with no forecast must be seen twice; and the loss summary the report is built from.
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
+
+#include "cinepilot/vision/tracker.hpp"
+#include "cinepilot/vision/tracking_metrics.hpp"
+
+namespace cinepilot::vision {
+namespace {
+
+/// Returns whatever the test put in `next` (once per call).
+class ScriptedDetector : public Detector {
+ public:
+  std::vector<Detection> detect(const cv::Mat&) override {
+    ++calls;
+    return next;
+  }
+  std::string name() const override { return "scripted"; }
+  std::vector<Detection> next;
+  int calls = 0;
+};
+
+/// A static frame with a textured target at `box` on a textured background, so a visual
+/// tracker has something to hold.
+cv::Mat texturedFrame(const cv::Rect& box) {
+  cv::Mat img(360, 480, CV_8UC3);
+  cv::RNG rng(7);
+  rng.fill(img, cv::RNG::UNIFORM, cv::Scalar(60, 90, 60), cv::Scalar(110, 150, 110));
+  cv::GaussianBlur(img, img, cv::Size(5, 5), 1.5);
+  cv::Mat target = img(box);
+  for (int y = 0; y < target.rows; ++y) {
+    for (int x = 0; x < target.cols; ++x) {
+      const bool dark = ((x / 6) + (y / 6)) % 2 == 0;
+      target.at<cv::Vec3b>(y, x) = dark ? cv::Vec3b(20, 20, 160) : cv::Vec3b(230, 230, 240);
+    }
+  }
+  return img;
+}
+
+TEST(LossSummaryTest, CountsLossesReacquisitionTimesAndTheOpenLoss) {
+  std::vector<TrackFrame> f;
+  // Not held before the first acquisition (no loss), then held, lost 0.3 s, held, lost to the end.
+  const std::vector<int> held = {0, 0, 1, 1, 0, 0, 0, 1, 1, 0, 0};
+  for (std::size_t i = 0; i < held.size(); ++i) f.push_back({0.1 * i, held[i] == 1});
+  const LossSummary s = summarizeLosses(f);
+  EXPECT_EQ(s.frames, 11);
+  EXPECT_EQ(s.frames_held, 4);
+  EXPECT_EQ(s.losses, 2);
+  ASSERT_EQ(s.reacquire_s.size(), 1u);
+  EXPECT_NEAR(s.reacquire_s[0], 0.3, 1e-9);  // lost at 0.4, back at 0.7
+  EXPECT_TRUE(s.lost_at_end);
+  EXPECT_NEAR(s.open_loss_s, 0.1, 1e-9);  // lost at 0.9, last frame 1.0
+  EXPECT_NEAR(s.longest_loss_s, 0.3, 1e-9);
+  // Never acquired: no losses; decreasing and NaN stamps skipped.
+  const LossSummary none = summarizeLosses({{0, false}, {0.1, false}});
+  EXPECT_EQ(none.losses, 0);
+  EXPECT_FALSE(none.lost_at_end);
+  const LossSummary bad = summarizeLosses({{0.2, true}, {0.1, false}, {std::nan(""), false}});
+  EXPECT_EQ(bad.frames, 1);
+  EXPECT_EQ(bad.losses, 0);
+}
+
+TEST(LossPolicyTest, ContainingDetectionResizesAWrongSizedBox) {
+  // KCF keeps its initial size: the actor shrank (rode away), the detector's box is inside the
+  // tracked one with IoU ~0.1. It confirms the track, and after two runs the box is corrected.
+  const cv::Rect big(180, 120, 100, 120);
+  const cv::Mat img = texturedFrame(big);
+  auto det = std::make_shared<ScriptedDetector>();
+  TrackerConfig c;
+  c.backend = "kcf";
+  c.detect_every_n_frames = 1;
+  ActorTracker tracker(c, det);
+  tracker.setTarget(img, Detection{cv::Rect2d(big), 1, 0.9}, 0.0);
+  const cv::Rect2d small(215, 160, 30, 40);  // centre inside the big box, IoU 0.1
+  det->next = {{small, 1, 0.8}};
+  TrackOutput out = tracker.update(img, 0.1);
+  ASSERT_TRUE(out.valid);
+  EXPECT_TRUE(out.associated);      // confirmed despite the IoU < min_association_iou
+  EXPECT_GT(out.box_px.width, 80);  // one disagreement: not adopted yet
+  out = tracker.update(img, 0.2);
+  ASSERT_TRUE(out.valid);
+  EXPECT_NEAR(out.box_px.width, small.width, 1.0);
+  EXPECT_NEAR(out.box_px.height, small.height, 1.0);
+  EXPECT_EQ(tracker.stats().resizes, 1);
+
+  // Without containment confirmation the same detections leave the box unconfirmed.
+  c.confirm_by_containment = false;
+  ActorTracker plain(c, det);
+  plain.setTarget(img, Detection{cv::Rect2d(big), 1, 0.9}, 0.0);
+  out = plain.update(img, 0.1);
+  EXPECT_FALSE(out.associated);
+  EXPECT_EQ(plain.stats().resizes, 0);
+}
+
+TEST(LossPolicyTest, UnconfirmedTrackerBoxIsDeclaredLost) {
+  // The visual tracker holds a texture, but the detector never finds the target there (it
+  // slid onto a trunk): after max_unconfirmed_s the box is no longer trusted.
+  const cv::Rect box(180, 120, 60, 80);
+  const cv::Mat img = texturedFrame(box);
+  auto det = std::make_shared<ScriptedDetector>();
+  TrackerConfig c;
+  c.backend = "kcf";
+  c.detect_every_n_frames = 2;
+  c.max_unconfirmed_s = 0.5;
+  ActorTracker tracker(c, det);
+  tracker.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  int first_invalid = -1;
+  for (int i = 1; i <= 15; ++i) {
+    const TrackOutput out = tracker.update(img, 0.1 * i);
+    if (!out.valid && first_invalid < 0) first_invalid = i;
+  }
+  // Confirmed at 0.0; unconfirmed runs at 0.2, 0.4 (>= 2); > 0.5 s at 0.6.
+  EXPECT_EQ(first_invalid, 6);
+  EXPECT_EQ(tracker.stats().unconfirmed_losses, 1);
+  EXPECT_EQ(tracker.stats().losses, 1);
+
+  // With the check off (library default), the same run keeps the box.
+  c.max_unconfirmed_s = 0;
+  ActorTracker trusting(c, det);
+  trusting.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  for (int i = 1; i <= 15; ++i) EXPECT_TRUE(trusting.update(img, 0.1 * i).valid) << i;
+
+  // A confirming detection keeps the box trusted.
+  c.max_unconfirmed_s = 0.5;
+  ActorTracker confirmed2(c, det);
+  confirmed2.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  det->next = {{cv::Rect2d(box), 0, 0.8}};
+  for (int i = 1; i <= 15; ++i) EXPECT_TRUE(confirmed2.update(img, 0.1 * i).valid) << i;
+}
+
+TEST(LossPolicyTest, ReacquisitionGateFollowsTheForecastUncertainty) {
+  // Backend none: the detector every frame. The target vanishes; a detection 150 px from the
+  // forecast is rejected while the forecast is sure (sigma 10 px) and accepted when it is not
+  // (sigma 80 px: gate 240 px).
+  const cv::Mat img(360, 480, CV_8UC3, cv::Scalar(0, 0, 0));
+  auto det = std::make_shared<ScriptedDetector>();
+  TrackerConfig c;
+  c.backend = "none";
+  ActorTracker tracker(c, det);
+  det->next = {{cv::Rect2d(100, 100, 20, 40), 0, 0.9}};
+  ASSERT_TRUE(tracker.update(img, 0.0).valid);
+  det->next = {};
+  EXPECT_TRUE(tracker.update(img, 0.1).lost);
+  const cv::Point2d forecast(110, 120);
+  det->next = {{cv::Rect2d(250, 100, 20, 40), 0, 0.9}};  // centre 150 px away
+  TrackOutput out = tracker.update(img, 0.2, forecast, 10.0);
+  EXPECT_FALSE(out.valid);
+  EXPECT_NEAR(out.gate_px, std::max(std::hypot(20.0, 40.0), 3 * 10.0), 1e-9);
+  out = tracker.update(img, 0.3, forecast, 80.0);
+  EXPECT_TRUE(out.valid);
+  EXPECT_TRUE(out.reacquired);
+  EXPECT_NEAR(out.gate_px, 240.0, 1e-9);
+  ASSERT_EQ(tracker.reacquisitions().size(), 1u);
+  EXPECT_NEAR(tracker.reacquisitions()[0].duration_s(), 0.2, 1e-9);
+}
+
+TEST(LossPolicyTest, DroppedTargetIsFoundAgainOnlyNearTheForecast) {
+  const cv::Mat img(360, 480, CV_8UC3, cv::Scalar(0, 0, 0));
+  auto det = std::make_shared<ScriptedDetector>();
+  TrackerConfig c;
+  c.backend = "none";
+  c.lost_timeout_s = 0.3;
+  ActorTracker tracker(c, det);
+  det->next = {{cv::Rect2d(100, 100, 20, 40), 0, 0.9}};
+  ASSERT_TRUE(tracker.update(img, 0.0).valid);
+  det->next = {};
+  TrackOutput out;
+  for (int i = 1; i <= 5; ++i) out = tracker.update(img, 0.1 * i);
+  ASSERT_EQ(out.state, TrackState::kSearching);  // dropped
+  // Another person far from where the world filter expects the actor: not the actor.
+  const cv::Point2d forecast(160, 120);
+  det->next = {{cv::Rect2d(400, 250, 20, 40), 0, 0.95}};
+  out = tracker.update(img, 0.6, forecast, 15.0);
+  EXPECT_FALSE(out.valid);
+  // The actor inside the gate (and the other person still there): acquired, flagged as the same
+  // actor.
+  det->next = {{cv::Rect2d(400, 250, 20, 40), 0, 0.95}, {cv::Rect2d(150, 100, 20, 40), 0, 0.7}};
+  out = tracker.update(img, 0.7, forecast, 15.0);
+  ASSERT_TRUE(out.valid);
+  EXPECT_TRUE(out.acquired_near_forecast);
+  EXPECT_NEAR(out.box_px.x, 150, 1e-9);
+  EXPECT_EQ(tracker.stats().gated_acquisitions, 1);
+}
+
+TEST(LossPolicyTest, NewTargetWithoutForecastMustBeSeenTwice) {
+  const cv::Mat img(360, 480, CV_8UC3, cv::Scalar(0, 0, 0));
+  auto det = std::make_shared<ScriptedDetector>();
+  TrackerConfig c;
+  c.backend = "none";
+  c.acquire_confirmations = 2;
+  ActorTracker tracker(c, det);
+  det->next = {{cv::Rect2d(300, 50, 60, 60), 0, 0.5}};  // a one-frame false positive
+  EXPECT_FALSE(tracker.update(img, 0.0).valid);
+  det->next = {{cv::Rect2d(100, 100, 20, 40), 0, 0.9}};  // the actor, first sighting
+  EXPECT_FALSE(tracker.update(img, 0.1).valid);
+  det->next = {{cv::Rect2d(102, 100, 20, 40), 0, 0.9}};  // again, overlapping
+  const TrackOutput out = tracker.update(img, 0.2);
+  EXPECT_TRUE(out.valid);
+  EXPECT_NEAR(out.box_px.x, 102, 1e-9);
+  // At once with the library default.
+  ActorTracker eager(TrackerConfig{.backend = "none"}, det);
+  EXPECT_TRUE(eager.update(img, 0.0).valid);
+}
+
+TEST(LossPolicyTest, RejectsBadPolicyConfig) {
+  TrackerConfig c;
+  c.max_unconfirmed_s = -1;
+  EXPECT_THROW(BoxTracker{c}, std::invalid_argument);
+  c = TrackerConfig{};
+  c.resize_after_detections = 0;
+  EXPECT_THROW(BoxTracker{c}, std::invalid_argument);
+  c = TrackerConfig{};
+  c.acquire_confirmations = 0;
+  EXPECT_THROW(BoxTracker{c}, std::invalid_argument);
+  c = TrackerConfig{};
+  c.reacquire_gate_sigmas = 0;
+  EXPECT_THROW(BoxTracker{c}, std::invalid_argument);
+  // A NaN sigma is ignored (falls back to the growth per second), not a crash.
+  auto det = std::make_shared<ScriptedDetector>();
+  ActorTracker tracker(TrackerConfig{.backend = "none"}, det);
+  const cv::Mat img(100, 100, CV_8UC3, cv::Scalar(0, 0, 0));
+  EXPECT_FALSE(tracker.update(img, 0.0, cv::Point2d(50, 50), std::nan("")).valid);
+}
+
+}  // namespace
+}  // namespace cinepilot::vision
