@@ -269,7 +269,10 @@ TEST(ConfigProbe, CinepilotExitsTwoWithOneLineForABadValueOfEveryKey) {
       EXPECT_EQ(o.exit_code, 2) << key << ": " << o.output;
       EXPECT_EQ(std::count(o.output.begin(), o.output.end(), '\n'), 1) << key << ": " << o.output;
       EXPECT_NE(o.output.find("cinepilot: error: "), std::string::npos) << key << ": " << o.output;
-      EXPECT_NE(o.output.find(key + " = "), std::string::npos) << key << ": " << o.output;
+      // The key itself, or one of its list elements (`key[0] = ...`).
+      const bool named = o.output.find(key + " = ") != std::string::npos ||
+                         o.output.find(key + "[") != std::string::npos;
+      EXPECT_TRUE(named) << key << ": " << o.output;
     }
   }
   EXPECT_GT(runs, 200);
