@@ -882,7 +882,8 @@ ActorCrop CameraSimulator::renderActorCrop(ActorKind kind, double heading_image_
   const CameraModel K = CameraModel::fromHorizontalFov(frame_px, frame_px, 40 * M_PI / 180);
   Config cfg;
   cfg.seed = rng();
-  cfg.photo_actor = false;  // heading-network crops keep the procedural figure (its labels' look)
+  cfg.photo_actor = false;    // heading-network crops keep the procedural figure (its labels' look)
+  cfg.grass_texture = false;  // and its checker ground: the datasets stay what they were
   CameraSimulator cam(K, world, cfg);
   ActorState actor;
   const double centre_h = kind == ActorKind::kCar ? 0.75 : 1.0;
