@@ -1,6 +1,7 @@
 #include "cinepilot/app/app.hpp"
 #include "cinepilot/app/config_print.hpp"
 
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -530,7 +531,16 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
 
   // ---- results --------------------------------------------------------------------------------
   if (p.recorder) {
+    // What is still queued is written now; how long that takes (after the run's wall time)
+    // and how often the run waited for the writer belong to the recording's cost.
+    const auto close_t0 = std::chrono::steady_clock::now();
     p.recorder->close();
+    const record::RecorderStats rs = p.recorder->stats();
+    log::info("recording {}: {} bag messages, {} dropped, queue high water {}, run waited for the "
+              "writer {} times ({:.3f} s), writer thread CPU {:.3f} s, closing took {:.3f} s",
+              options.record_path, rs.written, rs.dropped, rs.queue_high_water, rs.producer_waits,
+              rs.producer_wait_s, rs.writer_cpu_s,
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - close_t0).count());
     outcome.recording_dropped = p.recorder->dropped();
     outcome.recording_path = options.record_path;
   }

@@ -11,6 +11,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include <time.h>
+
 #include <geometry_msgs/PolygonStamped.h>
 #include <geometry_msgs/PoseStamped.h>
 #include <geometry_msgs/TransformStamped.h>
@@ -36,9 +38,12 @@ namespace cinepilot::record {
 
 const char* imageFormatName(ImageFormat format) {
   switch (format) {
-    case ImageFormat::kRaw: return "raw";
-    case ImageFormat::kPng: return "png";
-    case ImageFormat::kJpeg: return "jpeg";
+    case ImageFormat::kRaw:
+      return "raw";
+    case ImageFormat::kPng:
+      return "png";
+    case ImageFormat::kJpeg:
+      return "jpeg";
   }
   return "?";
 }
@@ -58,7 +63,8 @@ std::vector<Eigen::Vector3d> occupiedCentres(const mapping::OccupancyGrid& grid)
       for (int i = 0; i < spec.size.x(); ++i) {
         const Eigen::Vector3i v(i, j, k);
         const std::uint8_t value = grid.valueAtStorage(grid.storageIndex(v));
-        if (grid.stateOfValue(value) == mapping::VoxelState::Occupied) out.push_back(spec.centre(v));
+        if (grid.stateOfValue(value) == mapping::VoxelState::Occupied)
+          out.push_back(spec.centre(v));
       }
     }
   }
@@ -139,6 +145,9 @@ struct BagRecorder::Impl {
 
   std::atomic<std::uint64_t> queued{0}, written{0}, dropped{0}, write_errors{0}, encode_errors{0};
   std::atomic<std::size_t> high_water{0};
+  std::atomic<std::uint64_t> producer_waits{0};
+  std::atomic<std::int64_t> wait_ns{0};
+  std::atomic<std::int64_t> writer_cpu_ns{0};
 
   ros::Time stamp(double t_s) const { return rosTime(bagNanoseconds(t_s, epoch_ns)); }
 
@@ -157,8 +166,14 @@ struct BagRecorder::Impl {
   bool push(Job job) {
     {
       std::unique_lock<std::mutex> lock(mutex);
-      if (config.block_when_full) {
+      if (config.block_when_full && open && !stopping && queue.size() >= config.queue_capacity) {
+        const auto t0 = std::chrono::steady_clock::now();
         space.wait(lock, [&] { return !open || stopping || queue.size() < config.queue_capacity; });
+        producer_waits.fetch_add(1, std::memory_order_relaxed);
+        wait_ns.fetch_add(std::chrono::duration_cast<std::chrono::nanoseconds>(
+                              std::chrono::steady_clock::now() - t0)
+                              .count(),
+                          std::memory_order_relaxed);
       }
       if (!open || stopping || queue.size() >= config.queue_capacity) {
         dropped.fetch_add(1, std::memory_order_relaxed);
@@ -179,7 +194,12 @@ struct BagRecorder::Impl {
       {
         std::unique_lock<std::mutex> lock(mutex);
         cv.wait(lock, [&] { return stopping || !queue.empty(); });
-        if (queue.empty()) return;  // stopping and drained
+        if (queue.empty()) {  // stopping and drained
+          timespec cpu{};
+          if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &cpu) == 0)
+            writer_cpu_ns.store(static_cast<std::int64_t>(cpu.tv_sec) * 1000000000LL + cpu.tv_nsec);
+          return;
+        }
         job = std::move(queue.front());
         queue.pop_front();
       }
@@ -223,8 +243,8 @@ struct BagRecorder::Impl {
     meta["epoch_offset_ns"] = epoch_ns;
     meta["lossless_images"] = config.image_format != ImageFormat::kJpeg;
     meta["image_format"] = imageFormatName(config.image_format);
-    meta["image_topic"] = config.image_format == ImageFormat::kRaw ? topics::kCameraImageRaw
-                                                                     : topics::kCameraImage;
+    meta["image_topic"] =
+        config.image_format == ImageFormat::kRaw ? topics::kCameraImageRaw : topics::kCameraImage;
     meta["T_B_L"] = isometryRowMajor(config.T_B_L);
     meta["t_B_G_m"] = {config.t_B_G_m.x(), config.t_B_G_m.y(), config.t_B_G_m.z()};
     meta["T_G_C"] = isometryRowMajor(config.T_G_C);
@@ -394,9 +414,7 @@ void BagRecorder::onVehicleState(const VehicleState& state) {
   });
 }
 
-void BagRecorder::onScan(const LidarScan& scan) {
-  onScan(std::make_shared<const LidarScan>(scan));
-}
+void BagRecorder::onScan(const LidarScan& scan) { onScan(std::make_shared<const LidarScan>(scan)); }
 
 void BagRecorder::onScan(const std::shared_ptr<const LidarScan>& shared) {
   if (!shared) return;
@@ -443,7 +461,8 @@ void BagRecorder::onFrame(const std::shared_ptr<const CameraImage>& image) {
         std::memcpy(msg.data.data(), bgr.data, msg.data.size());
       } else {
         for (int r = 0; r < bgr.rows; ++r)
-          std::memcpy(msg.data.data() + static_cast<std::size_t>(r) * msg.step, bgr.ptr(r), msg.step);
+          std::memcpy(msg.data.data() + static_cast<std::size_t>(r) * msg.step, bgr.ptr(r),
+                      msg.step);
       }
       d.write(topics::kCameraImageRaw, t, msg);
     } else {
@@ -452,7 +471,8 @@ void BagRecorder::onFrame(const std::shared_ptr<const CameraImage>& image) {
       bool ok = false;
       if (d.config.image_format == ImageFormat::kPng) {
         msg.format = "png";
-        ok = cv::imencode(".png", bgr, msg.data, {cv::IMWRITE_PNG_COMPRESSION, d.config.png_compression});
+        ok = cv::imencode(".png", bgr, msg.data,
+                          {cv::IMWRITE_PNG_COMPRESSION, d.config.png_compression});
       } else {
         msg.format = "jpeg";
         ok = cv::imencode(".jpg", bgr, msg.data, {cv::IMWRITE_JPEG_QUALITY, d.config.jpeg_quality});
@@ -579,25 +599,30 @@ bool BagRecorder::wantsOccupancy(double stamp_s) const {
 }
 
 // Claims the map slot at `stamp_s` (false: too soon after the last one).
-static bool claimMapSlot(std::mutex& mutex, double& last_map_stamp, double period_s, double stamp_s) {
+static bool claimMapSlot(std::mutex& mutex, double& last_map_stamp, double period_s,
+                         double stamp_s) {
   std::lock_guard<std::mutex> lock(mutex);
   if (stamp_s < last_map_stamp + period_s - 1e-9) return false;
   last_map_stamp = stamp_s;
   return true;
 }
 
-void BagRecorder::onOccupancy(double stamp_s, const std::shared_ptr<const mapping::OccupancyGrid>& grid) {
+void BagRecorder::onOccupancy(double stamp_s,
+                              const std::shared_ptr<const mapping::OccupancyGrid>& grid) {
   if (!grid) return;
-  if (!claimMapSlot(impl_->mutex, impl_->last_map_stamp, impl_->config.map_publish_period_s, stamp_s))
+  if (!claimMapSlot(impl_->mutex, impl_->last_map_stamp, impl_->config.map_publish_period_s,
+                    stamp_s))
     return;
   impl_->push([stamp_s, grid](Impl& d) {
     const ros::Time t = d.stamp(stamp_s);
-    d.write(topics::kMapOccupied, t, detail::pointsToCloud(occupiedCentres(*grid), t, topics::kFrameWorld));
+    d.write(topics::kMapOccupied, t,
+            detail::pointsToCloud(occupiedCentres(*grid), t, topics::kFrameWorld));
   });
 }
 
 void BagRecorder::onOccupied(double stamp_s, const std::vector<Eigen::Vector3d>& centres_W) {
-  if (!claimMapSlot(impl_->mutex, impl_->last_map_stamp, impl_->config.map_publish_period_s, stamp_s))
+  if (!claimMapSlot(impl_->mutex, impl_->last_map_stamp, impl_->config.map_publish_period_s,
+                    stamp_s))
     return;
   auto copy = std::make_shared<const std::vector<Eigen::Vector3d>>(centres_W);
   impl_->push([stamp_s, copy](Impl& d) {
@@ -649,6 +674,9 @@ RecorderStats BagRecorder::stats() const {
   s.write_errors = d.write_errors.load();
   s.encode_errors = d.encode_errors.load();
   s.queue_high_water = d.high_water.load();
+  s.producer_waits = d.producer_waits.load();
+  s.producer_wait_s = static_cast<double>(d.wait_ns.load()) * 1e-9;
+  s.writer_cpu_s = static_cast<double>(d.writer_cpu_ns.load()) * 1e-9;
   return s;
 }
 

@@ -451,18 +451,18 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
     if ((!compressed && !raw) || (config.camera_type == "compressed" && !compressed) ||
         (config.camera_type == "raw" && !raw)) {
       throw wrongType(camera_topic, config.camera_type == "compressed"
-                                               ? std::string(kCompressedImage)
-                                           : config.camera_type == "raw"
-                                               ? std::string(kImage)
-                                               : std::string(kCompressedImage) + " or " + kImage);
+                                        ? std::string(kCompressedImage)
+                                    : config.camera_type == "raw"
+                                        ? std::string(kImage)
+                                        : std::string(kCompressedImage) + " or " + kImage);
     }
     d->have_camera = true;
     d->camera_compressed = compressed;
     d->frames = counts[camera_topic];
     d->streams.push_back("camera: " + camera_topic + " (" + std::to_string(d->frames) + ")");
   } else if (config.require_camera) {
-    throw missing("camera images", "topic " + camera_topic + " (" + kCompressedImage +
-                                       " or " + kImage + ") not found");
+    throw missing("camera images", "topic " + camera_topic + " (" + kCompressedImage + " or " +
+                                       kImage + ") not found");
   }
 
   // Vehicle pose.

@@ -44,3 +44,14 @@ set_source_files_properties(bag_test.cpp PROPERTIES COMPILE_OPTIONS "-std=gnu++1
 # A lossless lock-step simulated run, recorded, then replayed from the bag alone: the replay
 # must reproduce every plan and frame estimate bit for bit.
 cinepilot_add_test(record replay_e2e LIBS cinepilot::record cinepilot::sim cinepilot::runtime TIMEOUT 300)
+
+# Real sensors (VLP-16 capture, UAV123 footage, fixed pose) recorded through the CLI:
+# camera_info and the camera mount from the camera: calibration or the 80-degree fallback;
+# the bag replays into a map.
+if(TARGET cinepilot AND EXISTS /usr/bin/python3)
+  add_test(NAME Record.RealCameraInfoAndReplay
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/real_camera_record_test.sh $<TARGET_FILE:cinepilot>
+                   ${PROJECT_SOURCE_DIR})
+  set_tests_properties(Record.RealCameraInfoAndReplay PROPERTIES LABELS "record;app"
+    SKIP_RETURN_CODE 77 TIMEOUT 300)
+endif()

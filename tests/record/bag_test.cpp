@@ -400,10 +400,12 @@ TEST(BagRecorder, OccupancyGridIsListedOnTheWriterThreadAtMostOncePerPeriod) {
   }
   rosbag::Bag bag(path, rosbag::bagmode::Read);
   std::vector<double> stamps;
-  for (const rosbag::MessageInstance& m : rosbag::View(bag, rosbag::TopicQuery(topics::kMapOccupied))) {
+  for (const rosbag::MessageInstance& m :
+       rosbag::View(bag, rosbag::TopicQuery(topics::kMapOccupied))) {
     const auto cloud = m.instantiate<sensor_msgs::PointCloud2>();
     ASSERT_TRUE(cloud);
-    const std::int64_t ns = static_cast<std::int64_t>(m.getTime().sec) * 1000000000LL + m.getTime().nsec;
+    const std::int64_t ns =
+        static_cast<std::int64_t>(m.getTime().sec) * 1000000000LL + m.getTime().nsec;
     stamps.push_back(pipelineSeconds(ns, sample::sampleConfig().epoch_offset_ns));
     EXPECT_EQ(cloud->header.frame_id, "world");
     ASSERT_EQ(cloud->width, expected.size());
@@ -446,7 +448,8 @@ TEST(BagRecorder, CameraInfoComesFromTheProviderOncePerFrameSize) {
   EXPECT_EQ(calls, 3);  // 64x48, 32x24, 64x48 again: asked when the size changes
   rosbag::Bag bag(path, rosbag::bagmode::Read);
   std::vector<sensor_msgs::CameraInfo> infos;
-  for (const rosbag::MessageInstance& m : rosbag::View(bag, rosbag::TopicQuery(topics::kCameraInfo)))
+  for (const rosbag::MessageInstance& m :
+       rosbag::View(bag, rosbag::TopicQuery(topics::kCameraInfo)))
     infos.push_back(*m.instantiate<sensor_msgs::CameraInfo>());
   ASSERT_EQ(infos.size(), 3u);
   const CameraModel fallback = CameraModel::fromHorizontalFov(64, 48, 80 * M_PI / 180);
@@ -892,7 +895,8 @@ replay:
     }
     return std::string("no error");
   };
-  EXPECT_NE(message("replay: {lidar_topik: /x}").find("replay.lidar_topik: unknown key"), std::string::npos);
+  EXPECT_NE(message("replay: {lidar_topik: /x}").find("replay.lidar_topik: unknown key"),
+            std::string::npos);
   EXPECT_NE(message("pose_type: gps").find("pose_type"), std::string::npos);
   EXPECT_NE(message("require_lidar: maybe").find("require_lidar"), std::string::npos);
   EXPECT_NE(message("fixed_gimbal_deg: 3").find("fixed_gimbal_deg"), std::string::npos);

@@ -10,8 +10,9 @@
 /// `shared_ptr` to what it is given (scans, frames, the occupancy grid copy, plans, estimates)
 /// or copies a few small values, pushes one job on a bounded queue and returns; all
 /// conversion (PointCloud2 packing, the occupied-voxel pass, image encoding) and the file
-/// writes happen on the recorder's own writer thread. A full queue drops the new message and counts it (`dropped()`): the pipeline never
-/// waits for the disk (unless `block_when_full`, for lock-step runs).
+/// writes happen on the recorder's own writer thread. A full queue drops the new message and counts
+/// it (`dropped()`): the pipeline never waits for the disk (unless `block_when_full`, for lock-step
+/// runs).
 ///
 /// Crash safety: the bag is written in chunks of `chunk_threshold_bytes`; a process killed
 /// without `close()` leaves every completed chunk on disk, and `rosbag reindex PATH.bag`
@@ -98,6 +99,11 @@ struct RecorderStats {
   std::uint64_t write_errors = 0;    ///< conversions / writes that failed (see lastError)
   std::uint64_t encode_errors = 0;   ///< images the encoder refused (empty or not 8-bit BGR)
   std::size_t queue_high_water = 0;  ///< largest queue length seen
+  /// block_when_full: calls that found the queue full and waited for the writer (each such
+  /// wait slowed the run; 0 means the drop policy would have recorded the same bag).
+  std::uint64_t producer_waits = 0;
+  double producer_wait_s = 0;  ///< [s, wall] total time those calls waited
+  double writer_cpu_s = 0;     ///< [s] CPU time of the writer thread (set once it has ended)
 };
 
 class BagRecorder final : public runtime::PipelineObserver {
@@ -120,7 +126,8 @@ class BagRecorder final : public runtime::PipelineObserver {
   /// calibration gets the 80-degree pinhole fallback for its frame size): called on the
   /// writer thread with each new frame size; nullopt writes no camera_info for that size.
   /// Replaces a model set by setCameraModel.
-  using CameraModelProvider = std::function<std::optional<CameraModel>(int width_px, int height_px)>;
+  using CameraModelProvider =
+      std::function<std::optional<CameraModel>(int width_px, int height_px)>;
   void setCameraModelProvider(CameraModelProvider provider);
 
   // runtime::PipelineObserver
@@ -143,7 +150,8 @@ class BagRecorder final : public runtime::PipelineObserver {
   bool wantsOccupancy(double stamp_s) const override;
   /// `/cinepilot/map/occupied`: the occupied voxel centres of `grid`, listed on the writer
   /// thread. Rate-limited like onOccupied. Null is ignored.
-  void onOccupancy(double stamp_s, const std::shared_ptr<const mapping::OccupancyGrid>& grid) override;
+  void onOccupancy(double stamp_s,
+                   const std::shared_ptr<const mapping::OccupancyGrid>& grid) override;
   /// `/cinepilot/track/box` (every frame; empty polygon when not tracked), and with an estimate
   /// `/cinepilot/actor/pose`, `/cinepilot/actor/forecast`; `/cinepilot/gimbal/command`.
   void onVision(const runtime::FrameRecord& record,
