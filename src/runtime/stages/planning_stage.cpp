@@ -112,6 +112,10 @@ PlanningStage::Output PlanningStage::step(const Input& in) {
                  in.timestamp, in.map->field->distance(in.state.position_W), lo,
                  in.map->field->distance(flown.waypoints.row(0).transpose()));
       ++counters_.not_certified;
+      // Do not warm-start the next plan from one that cannot be flown even in part: near a
+      // trunk the warm start kept the planner in the same minimum through the trunk and the
+      // drone held there for 50 s (forest_biker); the next plan starts cold.
+      previous_.reset();
       out.record = rec;
       return out;
     }
