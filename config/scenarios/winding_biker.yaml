@@ -1,5 +1,6 @@
 # A mountain biker at 5.5 m/s on a winding forest track (254 m, ten bends), who stops at the
-# end of the track and stands; filmed from the right with a low camera (12 deg tilt, 9 m).
+# end of the track and stands; filmed from the right with a low camera (15 deg tilt, 10 m; at 12 deg and 9 m the drone flies
+# at 2.6 m and the stopping guard held it at its start for the whole run, docs/vision.md).
 # Different trees, seed, speed, shot side and tilt from forest_biker.yaml: the check that the
 # vision chain is not tuned to that one scenario (docs/vision.md). 46 s riding, then 24 s standing.
 duration: 70             # s
@@ -16,10 +17,10 @@ actor:
          [25, -15], [45, -20], [60, -5], [55, 20]]
   at_end: stop
 drone:
-  start: [-54.7, -47.0, 2.6]
+  start: [-54.1, -47.8, 3.3]
   max_speed: 12
   max_acceleration: 6
-shot: {type: right, distance: 9, tilt_deg: 12}
+shot: {type: right, distance: 10, tilt_deg: 15}
 sensors:
   lidar: {rate_hz: 10, beams: 16, fov_deg: [-15, 15], azimuth_step_deg: 0.2,
           max_range: 100, noise_m: 0.02}
