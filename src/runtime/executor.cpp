@@ -26,11 +26,16 @@ namespace cinepilot::runtime {
 
 std::string_view toString(RunStatus status) {
   switch (status) {
-    case RunStatus::kCompleted: return "completed";
-    case RunStatus::kSourcesEnded: return "sources_ended";
-    case RunStatus::kStopped: return "stopped";
-    case RunStatus::kStageFailed: return "stage_failed";
-    case RunStatus::kSourceFailed: return "source_failed";
+    case RunStatus::kCompleted:
+      return "completed";
+    case RunStatus::kSourcesEnded:
+      return "sources_ended";
+    case RunStatus::kStopped:
+      return "stopped";
+    case RunStatus::kStageFailed:
+      return "stage_failed";
+    case RunStatus::kSourceFailed:
+      return "source_failed";
   }
   return "?";
 }
@@ -163,7 +168,8 @@ Executor::Executor(const ExecutorConfig& config, bool realtime)
 RunResult Executor::run(PipelineParts& parts) {
   if (!parts.lidar || !parts.camera || !parts.flight || !parts.mapping || !parts.actor ||
       !parts.planning || !parts.control) {
-    throw std::invalid_argument("executor: every source, stage and the flight interface is required");
+    throw std::invalid_argument(
+        "executor: every source, stage and the flight interface is required");
   }
   if (!(config_.step_s > 0) || !std::isfinite(config_.step_s)) {
     throw std::invalid_argument("executor: step_s must be finite and > 0");
@@ -212,6 +218,10 @@ RunResult Executor::run(PipelineParts& parts) {
   PipelineObserver* observer = parts.observer;
   std::atomic<std::uint64_t> scans_in{0}, frames_in{0};
   std::atomic<double> last_scan_t{-1}, last_frame_t{-1};
+  // Whether each source has delivered everything, stored by the one thread that reads the
+  // source (the driver for files and the simulator, its reader for a live source): the
+  // supervisor must not call into a source while that thread is inside next().
+  std::atomic<bool> lidar_exhausted{false}, camera_exhausted{false};
   std::atomic<double> last_cost{0};
   std::atomic<std::size_t> plan_count{0};
   std::atomic<double> pipeline_now{t_first};
@@ -243,8 +253,8 @@ RunResult Executor::run(PipelineParts& parts) {
           // The recorder's occupied-voxel cloud, at 1 Hz: a copy of the grid here, the pass
           // over every voxel on the recorder's thread (it took ~40 ms of this thread).
           last_occupied_s = scan.timestamp;
-          observer->onOccupancy(scan.timestamp,
-                                std::make_shared<const mapping::OccupancyGrid>(parts.mapping->grid()));
+          observer->onOccupancy(scan.timestamp, std::make_shared<const mapping::OccupancyGrid>(
+                                                    parts.mapping->grid()));
         }
         if (out.snapshot && observer) observer->onMap(out.snapshot);
         if (out.snapshot && !parts.fixed_map) map_snapshot.publish(std::move(out.snapshot));
@@ -265,8 +275,9 @@ RunResult Executor::run(PipelineParts& parts) {
           s.timestamp = s.timestamp_sample = pose->timestamp;
           s.position_W = pose->position_W;
           s.velocity_W = pose->velocity_W;
-          s.yaw_rad = std::atan2(2 * (pose->q_W_B.w() * pose->q_W_B.z() + pose->q_W_B.x() * pose->q_W_B.y()),
-                                 1 - 2 * (pose->q_W_B.y() * pose->q_W_B.y() + pose->q_W_B.z() * pose->q_W_B.z()));
+          s.yaw_rad = std::atan2(
+              2 * (pose->q_W_B.w() * pose->q_W_B.z() + pose->q_W_B.x() * pose->q_W_B.y()),
+              1 - 2 * (pose->q_W_B.y() * pose->q_W_B.y() + pose->q_W_B.z() * pose->q_W_B.z()));
           s.attitude_W_B = pose->q_W_B;
           s.gimbal = pose->gimbal;
           state = s;
@@ -325,12 +336,14 @@ RunResult Executor::run(PipelineParts& parts) {
   // ---- live source threads (real time only) ------------------------------------------------
   std::vector<std::thread> readers;
   auto startReader = [&](auto* source, auto& inbox, std::atomic<std::uint64_t>& count,
-                         std::atomic<double>& last_t, const std::atomic<bool>& stalled) {
+                         std::atomic<double>& last_t, const std::atomic<bool>& stalled,
+                         std::atomic<bool>& exhausted) {
     readers.emplace_back([&, source] {
       nameThisThread("cp-source");
       try {
         while (!stop.load(std::memory_order_acquire)) {
           auto msg = source->next(0.1);
+          exhausted.store(source->exhausted(), std::memory_order_relaxed);
           if (!msg || stalled.load(std::memory_order_acquire)) continue;
           last_t.store(msg->timestamp);
           count.fetch_add(1);
@@ -349,8 +362,13 @@ RunResult Executor::run(PipelineParts& parts) {
       }
     });
   };
-  if (parts.lidar->isLive()) startReader(parts.lidar, scan_inbox, scans_in, last_scan_t, lidar_stalled);
-  if (parts.camera->isLive()) startReader(parts.camera, frame_inbox, frames_in, last_frame_t, camera_stalled);
+  if (parts.lidar->isLive()) {
+    startReader(parts.lidar, scan_inbox, scans_in, last_scan_t, lidar_stalled, lidar_exhausted);
+  }
+  if (parts.camera->isLive()) {
+    startReader(parts.camera, frame_inbox, frames_in, last_frame_t, camera_stalled,
+                camera_exhausted);
+  }
 
   // ---- driver thread -------------------------------------------------------------------------
   std::atomic<bool> driver_done{false};
@@ -361,9 +379,8 @@ RunResult Executor::run(PipelineParts& parts) {
       const double plan_period = 1.0 / cfg.planner_rate_hz;
       const double control_period = 1.0 / cfg.control_rate_hz;
       const bool finite_duration = std::isfinite(cfg.duration_s);
-      const long steps = finite_duration
-                             ? static_cast<long>(std::ceil(cfg.duration_s / dt - 1e-9))
-                             : std::numeric_limits<long>::max();
+      const long steps = finite_duration ? static_cast<long>(std::ceil(cfg.duration_s / dt - 1e-9))
+                                         : std::numeric_limits<long>::max();
       double next_plan = t_first, next_control = t_first;
       double next_progress = t_first + cfg.progress_period_s;
       std::optional<double> sources_ended_at;
@@ -374,19 +391,25 @@ RunResult Executor::run(PipelineParts& parts) {
       // world as it is now, i.e. at `t`).
       auto pullDue = [&](double t) {
         if (!parts.lidar->isLive()) {
-          for (auto s = parts.lidar->nextStamp(); s && *s <= t + 1e-9; s = parts.lidar->nextStamp()) {
+          for (auto s = parts.lidar->nextStamp(); s && *s <= t + 1e-9;
+               s = parts.lidar->nextStamp()) {
             auto m = parts.lidar->next(0);
             if (!m) break;
             pending_scans.push_back(std::move(*m));
           }
         }
         if (!parts.camera->isLive()) {
-          for (auto s = parts.camera->nextStamp(); s && *s <= t + 1e-9; s = parts.camera->nextStamp()) {
+          for (auto s = parts.camera->nextStamp(); s && *s <= t + 1e-9;
+               s = parts.camera->nextStamp()) {
             auto m = parts.camera->next(0);
             if (!m) break;
             pending_frames.push_back(std::move(*m));
           }
         }
+        if (!parts.lidar->isLive())
+          lidar_exhausted.store(parts.lidar->exhausted(), std::memory_order_relaxed);
+        if (!parts.camera->isLive())
+          camera_exhausted.store(parts.camera->exhausted(), std::memory_order_relaxed);
       };
       // Lock-step: every stage but mapping finishes its message within the step. The mapping
       // stage may work on until the next scan is due: the driver waits for it only then, and
@@ -413,7 +436,8 @@ RunResult Executor::run(PipelineParts& parts) {
             if (!r.fired) {
               r.fired = true;
               r.first_active_s = t;
-              log::warn("fault {} active at t = {:.2f} s: {}", r.fault.spec(), t, r.fault.reaction());
+              log::warn("fault {} active at t = {:.2f} s: {}", r.fault.spec(), t,
+                        r.fault.reaction());
             }
             return &r;
           }
@@ -621,7 +645,8 @@ RunResult Executor::run(PipelineParts& parts) {
         const double t_now = pipeline_now.load();
         auto silent = [&](const Source<LidarScan>* lidar_src, const Source<CameraImage>* cam_src,
                           double last, double period) -> std::string {
-          const bool exhausted = lidar_src ? lidar_src->exhausted() : cam_src->exhausted();
+          const bool exhausted =
+              (lidar_src ? lidar_exhausted : camera_exhausted).load(std::memory_order_relaxed);
           const std::string name = lidar_src ? lidar_src->name() : cam_src->name();
           const double limit = std::max(3 * period, 1.0);
           const double ref = last < 0 ? t_first : last;
@@ -631,11 +656,13 @@ RunResult Executor::run(PipelineParts& parts) {
           return {};
         };
         stall = silent(parts.lidar, nullptr, last_scan_t.load(), cfg.lidar_period_s);
-        if (stall.empty()) stall = silent(nullptr, parts.camera, last_frame_t.load(), cfg.camera_period_s);
+        if (stall.empty())
+          stall = silent(nullptr, parts.camera, last_frame_t.load(), cfg.camera_period_s);
       }
       if (!stall.empty() && stall.substr(0, 20) != last_stall.substr(0, 20)) {
-        log::warn("liveness: {}; the watchdog is withheld and the vehicle holds once its plan is stale",
-                  stall);
+        log::warn(
+            "liveness: {}; the watchdog is withheld and the vehicle holds once its plan is stale",
+            stall);
         result.stall_events.push_back(stall);
       }
       last_stall = stall;
