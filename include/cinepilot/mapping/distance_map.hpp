@@ -152,7 +152,7 @@ class DistanceMap : public SignedDistanceField {
   /// `p_W` is outside the grid, unsettled, or not Free.
   bool isUnknownOrOccupied(const Eigen::Vector3d& p_W) const;
   /// True when the voxel containing `p_W` is settled and Free.
-  bool isKnownFree(const Eigen::Vector3d& p_W) const { return !isUnknownOrOccupied(p_W); }
+  bool isKnownFree(const Eigen::Vector3d& p_W) const override { return !isUnknownOrOccupied(p_W); }
 
   /// Nearest border voxel of `voxel` if one lies within the truncation, else empty.
   std::optional<Eigen::Vector3i> nearestBorder(const Eigen::Vector3i& voxel) const;
