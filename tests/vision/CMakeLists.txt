@@ -16,3 +16,11 @@ if(TARGET cinepilot_sim)
   cinepilot_add_test(vision heading LIBS cinepilot::vision cinepilot::sim TIMEOUT 120)
   target_compile_definitions(vision_heading_test PRIVATE ${_vision_defs})
 endif()
+
+# Closed loop: a biker that stops must get a calm, held shot (drone path and speed after the
+# stop; docs/vision.md). Needs the executable.
+if(TARGET cinepilot)
+  add_test(NAME Vision.StoppedActorClosedLoop
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/stopped_actor_closed_loop_test.sh $<TARGET_FILE:cinepilot>)
+  set_tests_properties(Vision.StoppedActorClosedLoop PROPERTIES TIMEOUT 300 LABELS "vision;app")
+endif()
