@@ -161,9 +161,11 @@ double pooledFraction(const TrackerConfig& c, int* evaluated_total, int* calls_t
 
 void kcfWithRedetectionKeepsIouOnNinetyPercentOfFrames() {
   // Known regression, recorded in docs/vision.md ("Tracker, vtest frames 100-200"): since the
-  // drone-footage tracking policy, the walking pair (starts 345,198 and 376,178) scores 0.29
-  // and the pooled fraction 0.69 against this 0.9 bound, with KCF and CSRT alike. The cause is
-  // not yet found; the check is skipped, not weakened, until it is.
+  // drone-footage tracking policy the walking pair (starts 345,198 and 376,178) scored 0.29;
+  // with the loss policy (containment confirmation, appearance learned only when confirmed)
+  // 345,198 is back to 0.89 (KCF) / 1.00 (CSRT), 376,178 stays at 0.29 / 0.26, pooled 0.83 /
+  // 0.85 against this 0.9 bound. The cause for 376,178 is not yet found; the check is skipped,
+  // not weakened, until it is.
   GTEST_SKIP() << "known regression of the re-detection policy on vtest's walking pair "
                   "(docs/vision.md); not yet diagnosed";
   // Every walking pedestrian of vtest frame 100 in turn, over the next 100 frames; scored on the
@@ -188,9 +190,11 @@ void kcfWithRedetectionKeepsIouOnNinetyPercentOfFrames() {
 
 void csrtBackendAlsoTracks() {
   // Known regression, recorded in docs/vision.md ("Tracker, vtest frames 100-200"): since the
-  // drone-footage tracking policy, the walking pair (starts 345,198 and 376,178) scores 0.29
-  // and the pooled fraction 0.69 against this 0.9 bound, with KCF and CSRT alike. The cause is
-  // not yet found; the check is skipped, not weakened, until it is.
+  // drone-footage tracking policy the walking pair (starts 345,198 and 376,178) scored 0.29;
+  // with the loss policy (containment confirmation, appearance learned only when confirmed)
+  // 345,198 is back to 0.89 (KCF) / 1.00 (CSRT), 376,178 stays at 0.29 / 0.26, pooled 0.83 /
+  // 0.85 against this 0.9 bound. The cause for 376,178 is not yet found; the check is skipped,
+  // not weakened, until it is.
   GTEST_SKIP() << "known regression of the re-detection policy on vtest's walking pair "
                   "(docs/vision.md); not yet diagnosed";
   TrackerConfig c;
