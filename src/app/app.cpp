@@ -379,18 +379,18 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
       std::unique_ptr<vision::Detector> d = vision::makeDetector(config.vision.detector, &error);
       if (!d) throw std::runtime_error("--detector dnn: " + error);
       if (!error.empty()) log::warn("detector: {}", error);
-      detector = std::move(d);
-    }
-    ctx.detector_name = detector->name();
-    ctx.actor_mode = "vision";
-    if (ctx.simulated) {
-      p.actor = std::make_unique<runtime::VisionStage>(config.vision.localizer,
       if (ctx.simulated && p.world && !p.world->cameraSimulator().rendersPhotos(scenario.actor.kind)) {
         log::warn("--detector dnn will not work well: the simulator draws its procedural actor ({}), which the "
                   "network recognises in few frames; run `bash tools/setup.sh` for the photo cut-outs",
                   p.world->cameraSimulator().photoStatus().empty() ? "no cut-out of this actor kind"
                                                                    : p.world->cameraSimulator().photoStatus());
       }
+      detector = std::move(d);
+    }
+    ctx.detector_name = detector->name();
+    ctx.actor_mode = "vision";
+    if (ctx.simulated) {
+      p.actor = std::make_unique<runtime::VisionStage>(config.vision.localizer,
                                                        p.world->cameraModel(), detector, vcfg);
     } else if (p.replay && p.replay->cameraModel()) {
       p.actor = std::make_unique<runtime::VisionStage>(config.vision.localizer,
