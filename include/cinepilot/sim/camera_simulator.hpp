@@ -78,8 +78,10 @@ class CameraSimulator {
     double max_draw_distance_m = 250;  ///< objects farther than this are not drawn
     double near_plane_m = 0.1;
     /// Ground: a procedural meadow texture (grass patches, tufts, bare earth; 64 m tile,
-    /// mip-mapped) when true, else the older 2 m checker of two greens with 0.5 m noise tiles.
-    bool grass_texture = true;
+    /// mip-mapped) when true, else the 2 m checker of two greens with 0.5 m noise tiles. Off by
+    /// default: with the meadow the vision chain lost the actor of the default scenario at 29 s
+    /// with --detector dnn (tracked 72 % of a 40 s run, with the checker 99 %), see docs/sim.md.
+    bool grass_texture = false;
     double checker_m = 2.0;                                    ///< ground checker square side
     double haze_distance_m = 220;                              ///< e-folding distance of the haze
     Eigen::Vector3d sun_W = Eigen::Vector3d(0.45, 0.3, 0.84);  ///< towards the sun
