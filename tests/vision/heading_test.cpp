@@ -113,7 +113,12 @@ TEST_F(CnnHeadingModelTest, WorldYawFromAFullRenderedFrame) {
   // (camera yaw + image heading) is close to the truth, and to the renderer's own truth.
   const sim::World world(sim::defaultScenario());
   const CameraModel cam = CameraModel::fromHorizontalFov(960, 540, 1.2);
-  sim::CameraSimulator camera(cam, world);
+  // The heading network was trained on the procedural figure (tools/heading) and is off by
+  // default; the photo cut-outs the simulator now draws are not in its training set, so this
+  // checks it on the figure it learned.
+  sim::CameraSimulator::Config render;
+  render.photo_actor = false;
+  sim::CameraSimulator camera(cam, world, render);
   int ok = 0, n = 0;
   for (double yaw : {0.8, -2.0, 2.6}) {
     sim::ActorState a;
