@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -72,6 +73,52 @@ void openBag(rosbag::Bag& bag, const std::string& path) {
                      "replay: '" + path +
                          "' is not a ROS bag (format 2.0): it does not start "
                          "with '#ROSBAG V2.0'");
+    }
+  }
+  // Walk the top-level records (header_len, header, data_len, data) before rosbag does: a
+  // damaged length field would otherwise make it allocate whatever the file claims (a fuzzed
+  // bag asked for 2.3 GB). A bag whose process was killed has no index (index_pos = 0) and a
+  // last record cut short: that keeps rosbag's "no index" diagnosis below.
+  {
+    std::ifstream f(path, std::ios::binary | std::ios::ate);
+    const std::uint64_t size = static_cast<std::uint64_t>(f.tellg());
+    std::uint64_t pos = 13, index_pos = 1;
+    bool first = true;
+    f.seekg(13);
+    while (pos < size) {
+      std::uint32_t header_len = 0, data_len = 0;
+      if (!f.read(reinterpret_cast<char*>(&header_len), 4) || header_len > size - pos - 4) break;
+      if (first) {  // the file header record: find index_pos=<uint64>
+        std::string header(header_len, '\0');
+        f.read(header.data(), header_len);
+        for (std::size_t at = 0; at + 4 <= header.size();) {
+          std::uint32_t field_len = 0;
+          std::memcpy(&field_len, header.data() + at, 4);
+          if (field_len > header.size() - at - 4) break;
+          const std::string field = header.substr(at + 4, field_len);
+          if (field.rfind("index_pos=", 0) == 0 && field.size() == 18) {
+            std::memcpy(&index_pos, field.data() + 10, 8);
+          }
+          at += 4 + field_len;
+        }
+        first = false;
+      } else {
+        f.seekg(static_cast<std::streamoff>(header_len), std::ios::cur);
+      }
+      pos += 4 + std::uint64_t(header_len);
+      if (!f.read(reinterpret_cast<char*>(&data_len), 4) || data_len > size - pos - 4) {
+        pos = size + 1;  // cut short
+        break;
+      }
+      pos += 4 + std::uint64_t(data_len);
+      f.seekg(static_cast<std::streamoff>(pos));
+    }
+    if (pos != size && index_pos != 0) {
+      throw BagError(BagErrorKind::kUnindexed,
+                     "replay: '" + path +
+                         "' is damaged or truncated (a record runs past the end "
+                         "of the file); try `rosbag reindex " +
+                         path + "`");
     }
   }
   try {

@@ -189,6 +189,9 @@ AppConfig parseAppConfig(const std::string& yaml_text) {
   static const std::set<std::string> kSections{"mapping", "planner", "vision", "control",
                                                "runtime", "camera",  "dji",    "replay"};
   for (const auto& kv : doc) {
+    // A key that is not a scalar (a list or map used as a key) cannot name a section.
+    if (!kv.first.IsScalar())
+      throw std::invalid_argument("config: a section name must be a plain word");
     const std::string k = kv.first.as<std::string>();
     if (!kSections.count(k))
       throw std::invalid_argument(
