@@ -119,6 +119,8 @@ std::size_t DistanceMap::memoryBytes() const {
   return bytes;
 }
 
+std::size_t DistanceMap::prefault() { return cells_.commit(); }
+
 void DistanceMap::checkSpec(const OccupancyGrid& grid) const {
   const GridSpec& g = grid.spec();
   if (g.size != spec_.size || g.resolution != spec_.resolution || g.origin != spec_.origin) {

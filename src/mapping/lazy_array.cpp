@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdint>
 #include <new>
 #include <vector>
@@ -60,6 +61,23 @@ std::size_t LazyZeroBytes::residentBytes() const {
   std::size_t resident = 0;
   for (const unsigned char c : vec) resident += (c & 1);
   return resident * ps;
+}
+
+std::size_t LazyZeroBytes::commit() {
+  if (data_ == nullptr) return 0;
+#ifdef MADV_POPULATE_WRITE
+  // One call faults every page in writable, as a write would, but leaves the content alone.
+  if (madvise(data_, bytes_, MADV_POPULATE_WRITE) == 0) return bytes_;
+  // ENOMEM / EFAULT / EHWPOISON: the memory cannot be committed; touching it would only get
+  // the process killed. Leave it lazy and let the caller say so.
+  if (errno != EINVAL) return 0;
+#endif
+  // Older kernels (EINVAL): write each page's first byte back to itself. A read alone would
+  // only map the shared zero page, and the first real write would still fault.
+  volatile unsigned char* p = data_;
+  const std::size_t ps = pageSize();
+  for (std::size_t off = 0; off < bytes_; off += ps) p[off] = p[off];
+  return bytes_;
 }
 
 void LazyZeroBytes::copyFrom(const LazyZeroBytes& o) {

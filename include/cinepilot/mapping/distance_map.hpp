@@ -170,6 +170,14 @@ class DistanceMap : public SignedDistanceField {
   double truncation() const { return truncation_m_; }
   /// Bytes in use: the bricks written so far (2 KiB each) plus per-brick tables and queues.
   std::size_t memoryBytes() const;
+  /// Address space of the per-voxel cell array (every brick, 2 KiB each): what `prefault()`
+  /// commits.
+  std::size_t cellStorageBytes() const { return cells_.capacityBytes(); }
+  /// Commits the whole cell array now (`LazyZeroBytes::commit`), so that no update or copy
+  /// takes a page fault later (`mapping.prefault`, docs/mapping.md). Changes no value and
+  /// marks no brick written: copies still copy only the written bricks. Not thread-safe
+  /// (a writer, like `update`). @return the bytes committed (0 if the kernel refused).
+  std::size_t prefault();
 
  private:
   /// kQueued: a lower entry with key == sq_ is pending (suppresses duplicate entries).

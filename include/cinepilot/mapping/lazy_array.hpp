@@ -30,6 +30,13 @@ class LazyZeroBytes {
   std::size_t size() const { return bytes_; }
   /// Bytes of this array resident in RAM now (mincore; 0 if the query fails).
   std::size_t residentBytes() const;
+  /// Commits every page now (prefault: MADV_POPULATE_WRITE, or one write per page on kernels
+  /// older than 5.14) without changing any byte, so later first writes take no page fault
+  /// (docs/mapping.md, `mapping.prefault`). The content stays as it was: zero bytes still
+  /// read as "never written". Call from the owner's thread while no one else accesses it.
+  /// @return the bytes committed: size(), or 0 for an empty array or when the kernel refused
+  ///         (out of memory: the array then stays lazy).
+  std::size_t commit();
   /// Makes this a copy of `o` (same size required, else reallocates). Pages that are zero in
   /// `o` are not written unless they are non-zero here, so copies stay lazy too.
   void copyFrom(const LazyZeroBytes& o);
@@ -66,6 +73,8 @@ class LazyZeroArray {
   std::size_t size() const { return n_; }
   std::size_t capacityBytes() const { return bytes_.size(); }
   std::size_t residentBytes() const { return bytes_.residentBytes(); }
+  /// See LazyZeroBytes::commit.
+  std::size_t commit() { return bytes_.commit(); }
   /// Raw byte access for owners that track which parts are in use.
   LazyZeroBytes& bytes() { return bytes_; }
   const LazyZeroBytes& bytes() const { return bytes_; }

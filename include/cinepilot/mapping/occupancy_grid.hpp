@@ -303,6 +303,12 @@ class OccupancyGrid {
   /// Bytes of the voxel array and the hit-priority scratch resident in RAM (pages written
   /// so far), plus the layout tables.
   std::size_t memoryBytes() const;
+  /// Commits the whole voxel array now (`LazyZeroBytes::commit`), so that no ray takes a page
+  /// fault later (`mapping.prefault`, docs/mapping.md). Changes no value; `memoryBytes()`
+  /// then reports the full array. @return the bytes committed (0 if the kernel refused).
+  std::size_t prefault() { return values_.commit(); }
+  /// Address space of the voxel array (brick padding included): what `prefault()` commits.
+  std::size_t voxelStorageBytes() const { return values_.capacityBytes(); }
 
  private:
   // Stored bytes are value ^ initial_value, so never-written (zero) memory reads as the
