@@ -30,6 +30,7 @@ while [ $# -gt 0 ]; do
     --app) app="yes" ;;
     --no-app) app="no" ;;
     -j|--jobs) jobs="$2"; shift ;;
+    -j[0-9]*) jobs="${1#-j}" ;;
     --ctest) ctest_extra="$2"; shift ;;
     -h|--help) sed -n '2,15p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "check_sanitizers.sh: unknown argument '$1' (try --help)" >&2; exit 2 ;;
@@ -74,10 +75,18 @@ run_one() {
   local targets=()
   if [ "${#labels[@]}" -gt 0 ]; then
     # Test targets are named <module>_<name>_test (cinepilot_add_test) and labelled <module>.
-    local l t
+    # Tests added with add_test (scripts) carry their programs as build-tree paths in the
+    # command line (cinepilot, vlp16_send, ...): those targets are built too, or the label's
+    # script tests would fail for a missing executable rather than for a finding.
+    local l t all_targets
+    all_targets="$(ninja -C "$build" -t targets all | sed -n 's/^\([A-Za-z0-9_]*\): .*/\1/p')"
     for l in "${labels[@]}"; do
       while IFS= read -r t; do targets+=("$t"); done < <(
-        ninja -C "$build" -t targets all | sed -n "s/^\(${l}_[A-Za-z0-9_]*_test\): .*/\1/p" | sort -u)
+        sed -n "s/^\(${l}_[A-Za-z0-9_]*_test\)$/\1/p" <<<"$all_targets" | sort -u)
+      while IFS= read -r t; do
+        if grep -qx "$t" <<<"$all_targets"; then targets+=("$t"); fi
+      done < <(ctest --test-dir "$build" -N -V -L "$l" 2>/dev/null | grep 'Test command:' |
+        grep -o "$build/[^\" ]*" | xargs -r -n1 basename | sort -u)
     done
     if [ "$app" = "yes" ]; then targets+=(cinepilot); fi
     if [ "${#targets[@]}" -eq 0 ]; then

@@ -195,17 +195,68 @@ TEST(Executor, AStuckStageWithholdsTheWatchdog) {
   EXPECT_NE(r.stall_events.front().find("vision"), std::string::npos) << r.stall_events.front();
 }
 
+// A healthy but slow run keeps petting the watchdog, however fast the machine is. The vision
+// stage takes 100 ms a frame at 15 Hz input (when the driver keeps real time it falls behind
+// and skips frames: continuously busy for about 1.6 s, longer than the stuck threshold), then
+// its 16 frames are done and it stays idle. The run does not last a fixed time: the ping callback ends it (stop request)
+// once READY was sent and two pings came after the vision stage had been idle for longer
+// than the threshold. So the supervisor has judged both a stage that stays busy with many
+// short messages and a stage that went idle; a liveness check that measured how long a stage
+// has been busy overall, or that took an idle stage for a busy one, withholds the watchdog
+// and the run reaches its duration instead of stopping. A healthy step here takes
+// milliseconds against the 1 s threshold.
 TEST(Executor, AHealthySlowRunKeepsPetting) {
-  Rig rig(100000, 100000);
+  using Steady = std::chrono::steady_clock;
+  constexpr int kFrames = 16;
+  constexpr double kStuckAfterS = 1.0;
+
+  // The standing actor, slow, remembering when it finished its last frame.
+  class SlowActor final : public ActorStage {
+   public:
+    std::atomic<Steady::rep> last_done{0};  // steady_clock ticks; 0 = not yet
+    ActorStageOutput step(const CameraImage& image,
+                          const std::optional<VehicleState>& state) override {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      ActorStageOutput out = inner.step(image, state);
+      if (image.sequence + 1 == static_cast<std::uint64_t>(kFrames)) {
+        last_done.store(Steady::now().time_since_epoch().count(), std::memory_order_release);
+      }
+      return out;
+    }
+    std::string name() const override { return "slow"; }
+
+   private:
+    StandingActor inner;
+  };
+
+  Rig rig(100000, kFrames);
+  SlowActor actor;
+  rig.parts.actor = &actor;
+  std::atomic<bool> ready{false}, stop{false};
+  std::atomic<int> pings{0}, pings_while_idle{0};
   ExecutorConfig cfg;
-  cfg.duration_s = 1.0;
+  cfg.duration_s = 30.0;  // only reached when the watchdog was withheld
+  cfg.stage_stuck_after_s = kStuckAfterS;
   cfg.watchdog_interval_s = 0.2;
-  cfg.watchdog_ping = [] { return true; };
+  cfg.stop_requested = &stop;
+  cfg.on_ready = [&] { ready.store(true); };
+  cfg.watchdog_ping = [&] {
+    pings.fetch_add(1);
+    const Steady::rep done = actor.last_done.load(std::memory_order_acquire);
+    // A margin for the moment between the actor's stamp and the executor marking it idle.
+    const auto idle_for = Steady::now() - Steady::time_point(Steady::duration(done));
+    if (done != 0 && idle_for > std::chrono::duration<double>(kStuckAfterS + 0.2)) {
+      if (pings_while_idle.fetch_add(1) + 1 >= 2 && ready.load()) stop.store(true);
+    }
+    return true;
+  };
   RealTimeExecutor ex(cfg);
   const RunResult r = ex.run(rig.parts);
-  EXPECT_EQ(r.status, RunStatus::kCompleted);
-  EXPECT_GT(r.watchdog_pings, 3u);
+  EXPECT_EQ(r.status, RunStatus::kStopped) << "the run did not get its pings";
   EXPECT_EQ(r.watchdog_withheld, 0u);
+  EXPECT_TRUE(r.stall_events.empty()) << r.stall_events.front();
+  EXPECT_GE(pings_while_idle.load(), 2);
+  EXPECT_EQ(r.watchdog_pings, static_cast<std::uint64_t>(pings.load()));
   EXPECT_TRUE(r.ready_sent);
 }
 
