@@ -392,7 +392,10 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
               {"resolution_m", config.mapping.grid.resolution},
               {"max_distance_backlog_voxels", std::max(max_backlog, o.mapping.max_backlog_voxels)},
               {"max_distance_backlog_age_scans", o.mapping.max_backlog_age_scans},
-              {"distance_budget_voxels", config.mapping.distance_budget.max_voxels}};
+              {"distance_budget_voxels", config.mapping.distance_budget.max_voxels},
+              {"prefaulted", o.mapping.prefaulted},
+              {"prefaulted_mib", double(o.mapping.prefaulted_bytes) / (1024.0 * 1024.0)},
+              {"snapshot_buffers", o.mapping.snapshot_buffers}};
   j["tracked_fraction"] =
       r.frames.empty() ? 0.0 : static_cast<double>(tracked) / static_cast<double>(r.frames.size());
   j["tracking"] = trackingJson(r.frames, o.evaluation ? &*o.evaluation : nullptr,

@@ -60,6 +60,19 @@ const config::Fields<MappingConfig>& mappingConfigFields() {
             "distance_budget.backlog_share",
             [](M& c) -> double& { return c.distance_budget.backlog_share; }, "", closed(0, 1),
             "share of the budget for the oldest pending bricks")
+        .choice(
+            "prefault", [](M& c) -> M::Prefault& { return c.prefault; },
+            std::vector<std::pair<std::string, M::Prefault>>{{"auto", M::Prefault::kAuto},
+                                                             {"on", M::Prefault::kOn},
+                                                             {"off", M::Prefault::kOff}},
+            "commit the grid, distance map and snapshot buffers' full-volume arrays at start-up "
+            "(no page faults in flight, flat resident memory); auto: when they total at most "
+            "prefault_limit_mib")
+        .number(
+            "prefault_limit_mib", [](M& c) -> double& { return c.prefault_limit_mib; }, "MiB",
+            closed(0, 1e6),
+            "largest total that prefault: auto commits (default grid: 110.5 MiB at 1 m, "
+            "823.6 MiB at 0.5 m)")
         .section("lidar_mount", "the LiDAR's pose on the body, T_B_L")
         .vector(
             "lidar_mount.xyz", [](M& c) -> Eigen::Vector3d& { return c.lidar_xyz_m; }, 3, "m",

@@ -33,6 +33,22 @@ struct MappingConfig {
   /// T_B_L from `lidar_xyz_m` and `lidar_rpy_rad`.
   Eigen::Isometry3d T_B_L() const;
 
+  /// Whether the mapping stage commits the grid's, the distance map's and the snapshot
+  /// buffers' full-volume arrays at start-up (`mapping.prefault`, docs/mapping.md). They are
+  /// otherwise committed page by page on first write, i.e. page faults in the mapping thread
+  /// and resident memory that grows with the observed space for the whole flight.
+  enum class Prefault {
+    kAuto,  ///< on when those arrays total at most `prefault_limit_mib`
+    kOn,    ///< always (fails loudly at start-up if the memory cannot be committed)
+    kOff,   ///< never: resident memory follows the observed space
+  };
+  Prefault prefault = Prefault::kAuto;
+  /// [MiB] `auto` prefaults when the full-volume arrays total at most this. Default 512: the
+  /// default 250 x 250 x 100 grid at 1 m needs 110.5 MiB (grid 6.5 MiB + the live distance map
+  /// and 3 snapshot buffers of 26 MiB), the same volume at 0.5 m 823.6 MiB, which stays lazy
+  /// so that its RAM follows the observed space.
+  double prefault_limit_mib = 512;
+
   /// Grid and distance map storage per voxel, worst case (every brick touched): the 8-bit
   /// occupancy value plus the distance map's 4 bytes (docs/mapping.md).
   static constexpr std::size_t kBytesPerVoxel = 5;

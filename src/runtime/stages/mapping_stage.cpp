@@ -22,6 +22,49 @@ MappingStage::MappingStage(const mapping::MappingConfig& mapping, const Config& 
   // them per ray), and the change lists are sized once for a first scan's burst.
   changes_.report_unknown_neighbours = false;
   changes_.reserve(mapping.grid.resolution < 0.75 ? 3000000 : 1500000);
+
+  // Prefault: commit the full-volume arrays now rather than page by page in flight (a page
+  // fault per first write in the mapping thread, and resident memory that grows as long as
+  // new space is observed). `auto` only when they fit the limit, so a fine grid keeps RAM
+  // proportional to the observed space.
+  using P = mapping::MappingConfig::Prefault;
+  const std::size_t buffers = config_.publish ? config_.prefault_snapshot_buffers : 0;
+  const std::size_t full = grid_.voxelStorageBytes() +
+                           (1 + buffers) * distance_map_.cellStorageBytes();
+  const double full_mib = double(full) / (1024.0 * 1024.0);
+  const bool on = mapping.prefault == P::kOn ||
+                  (mapping.prefault == P::kAuto && full_mib <= mapping.prefault_limit_mib);
+  if (!on) {
+    log::info("mapping: prefault {}: the grid, distance map and {} snapshot buffers "
+              "({:.1f} MiB of full-volume arrays) are committed as space is observed",
+              mapping.prefault == P::kOff ? "off" : "auto (above the limit)", buffers, full_mib);
+    return;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  std::size_t committed = grid_.prefault() + distance_map_.prefault();
+  counters_.prefaulted = true;  // set before newSnapshotBuffer, which then prefaults
+  counters_.prefaulted_bytes = committed;
+  for (std::size_t i = 0; i < buffers; ++i) pool_.push_back(newSnapshotBuffer());
+  committed = counters_.prefaulted_bytes;
+  if (committed < full) {
+    const std::string msg = "mapping.prefault: the kernel committed only " +
+                            std::to_string(committed >> 20) + " of " +
+                            std::to_string(full >> 20) + " MiB (out of memory?)";
+    if (mapping.prefault == P::kOn) throw std::runtime_error(msg + "; set mapping.prefault: off");
+    log::warn("{}; the rest stays lazy", msg);
+  }
+  log::info("mapping: prefaulted {:.1f} MiB in {:.0f} ms (grid {:.1f} MiB, distance map and {} "
+            "snapshot buffers {:.1f} MiB each)",
+            double(committed) / (1024.0 * 1024.0), msSince(t0),
+            double(grid_.voxelStorageBytes()) / (1024.0 * 1024.0), buffers,
+            double(distance_map_.cellStorageBytes()) / (1024.0 * 1024.0));
+}
+
+std::shared_ptr<mapping::DistanceMap> MappingStage::newSnapshotBuffer() {
+  auto buf = std::make_shared<mapping::DistanceMap>(distance_map_);
+  if (counters_.prefaulted) counters_.prefaulted_bytes += buf->prefault();
+  counters_.snapshot_buffers += 1;
+  return buf;
 }
 
 MappingStage::Output MappingStage::step(const LidarScan& scan, const PoseBuffer& poses) {
@@ -87,7 +130,7 @@ MappingStage::Output MappingStage::step(const LidarScan& scan, const PoseBuffer&
     if (buf) {
       *buf = distance_map_;
     } else {
-      buf = std::make_shared<mapping::DistanceMap>(distance_map_);
+      buf = newSnapshotBuffer();
       pool_.push_back(buf);
     }
     auto snapshot = std::make_shared<MapSnapshot>();

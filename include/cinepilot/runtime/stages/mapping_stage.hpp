@@ -40,6 +40,11 @@ class MappingStage {
     bool publish = true;            ///< false when the planner flies on a fixed map
     DistanceUpdate distance_update = DistanceUpdate::kBudgeted;
     mapping::RegistrationConfig registration;  ///< motion-compensation time bins
+    /// Snapshot buffers made (and prefaulted) at start-up when `mapping.prefault` is on. The
+    /// pool holds the newest snapshot plus those the planner and the control tick still
+    /// read; it grows past this only if readers hold more at once (counted in
+    /// Counters::snapshot_buffers; a buffer made in flight is prefaulted then).
+    std::size_t prefault_snapshot_buffers = 3;
   };
   struct Output {
     ScanRecord record;
@@ -51,9 +56,14 @@ class MappingStage {
     std::uint64_t dropped_malformed = 0, empty = 0;
     std::size_t max_backlog_voxels = 0;      ///< largest distance backlog after a scan
     std::uint64_t max_backlog_age_scans = 0; ///< oldest pending change, in scans
+    std::size_t snapshot_buffers = 0;        ///< distance-map copies in the snapshot pool
+    bool prefaulted = false;                 ///< `mapping.prefault` was applied at start-up
+    std::size_t prefaulted_bytes = 0;        ///< bytes committed by it (start-up and later)
   };
 
-  /// @throws std::invalid_argument for an invalid mapping config.
+  /// Prefaults the full-volume arrays when `mapping.prefault` says so (docs/mapping.md).
+  /// @throws std::invalid_argument for an invalid mapping config, std::runtime_error when
+  ///         `mapping.prefault: on` and the kernel refuses to commit the memory.
   MappingStage(const mapping::MappingConfig& mapping, const Config& config);
 
   Output step(const LidarScan& scan, const PoseBuffer& poses);
@@ -78,6 +88,8 @@ class MappingStage {
   // Published snapshots are recycled: a buffer is rewritten only when no reader holds it.
   std::vector<std::shared_ptr<mapping::DistanceMap>> pool_;
   Counters counters_;
+  /// Makes a snapshot buffer (a copy of the live map), prefaulted when the stage prefaults.
+  std::shared_ptr<mapping::DistanceMap> newSnapshotBuffer();
 };
 
 }  // namespace cinepilot::runtime
