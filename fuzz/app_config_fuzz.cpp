@@ -4,7 +4,6 @@
 // the public header (the runtime is being redesigned; this target stays this small).
 #include <cstddef>
 #include <cstdint>
-#include <stdexcept>
 #include <string>
 
 #include "cinepilot/runtime/app_config.hpp"
@@ -12,14 +11,12 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
-  try {
+  cinepilot::fuzz::checkLoader("parseAppConfig", [&] {
     const cinepilot::runtime::AppConfig c = cinepilot::runtime::parseAppConfig(text);
     cinepilot::fuzz::expectValid("parseAppConfig mapping", c.mapping.validate());
     cinepilot::fuzz::expectValid("parseAppConfig planner", c.planner.validate());
     cinepilot::fuzz::expectValid("parseAppConfig control", c.control.validate());
     cinepilot::fuzz::expectValid("parseAppConfig runtime", c.runtime.validate());
-  } catch (const std::invalid_argument&) {
-    // The documented outcome for bad input.
-  }
+  });
   return 0;
 }

@@ -16,9 +16,6 @@
 //  - the replay flight answers state() at, before and after the recorded span.
 // rosbag_storage, roscpp_serialization and OpenCV's codecs are system libraries and not
 // instrumented: coverage guides through cinepilot's reading code only.
-#include <sys/mman.h>
-#include <unistd.h>
-
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -34,29 +31,6 @@ namespace {
 using namespace cinepilot;
 using namespace cinepilot::record;
 using cinepilot::fuzz::fail;
-
-class MemoryFile {
- public:
-  MemoryFile(const std::uint8_t* data, std::size_t size) {
-    fd_ = memfd_create("fuzz_bag", MFD_CLOEXEC);
-    if (fd_ < 0) fail("MemoryFile", "memfd_create failed");
-    std::size_t written = 0;
-    while (written < size) {
-      const ssize_t n = ::write(fd_, data + written, size - written);
-      if (n <= 0) fail("MemoryFile", "write failed");
-      written += static_cast<std::size_t>(n);
-    }
-  }
-  ~MemoryFile() { ::close(fd_); }
-  MemoryFile(const MemoryFile&) = delete;
-  MemoryFile& operator=(const MemoryFile&) = delete;
-  // Every open of /proc/self/fd/N is a new open file description at offset 0, so the replay
-  // and each of its sources can read the bag through their own handle, as with a real file.
-  std::string path() const { return "/proc/self/fd/" + std::to_string(fd_); }
-
- private:
-  int fd_ = -1;
-};
 
 bool finite(const Eigen::Vector3d& v) { return v.allFinite(); }
 
@@ -79,47 +53,9 @@ void checkStates(const BagReplay& replay) {
   (void)flight->state();
 }
 
-template <class Source, class Check>
-void drain(Source& source, const char* what, Check&& check) {
-  std::optional<double> previous;
-  std::uint64_t delivered = 0;
-  // A bag of a few KiB holds at most a few hundred messages; the bound only guards the
-  // harness against a source that never ends.
-  for (int guard = 0; guard < 100000; ++guard) {
-    const std::optional<double> announced = source.nextStamp();
-    auto message = source.next(0.0);
-    if (!message) {
-      if (announced) fail(what, "nextStamp announced a message next() did not return");
-      if (!source.exhausted()) fail(what, "no message returned but not exhausted");
-      if (source.counters().messages != delivered) fail(what, "messages miscounted");
-      return;
-    }
-    ++delivered;
-    if (!std::isfinite(message->timestamp)) fail(what, "non-finite stamp");
-    if (!announced || *announced != message->timestamp) {
-      fail(what, "nextStamp differs from the delivered message's stamp");
-    }
-    if (previous && message->timestamp < *previous) {
-      fail(what, "out of time order: " + std::to_string(*previous) + " -> " +
-                     std::to_string(message->timestamp));
-    }
-    previous = message->timestamp;
-    check(*message);
-  }
-  fail(what, "source did not end");
-}
-
 void checkScan(const LidarScan& scan) {
-  if (!std::isfinite(scan.timestamp_sample)) fail("BagScanSource", "non-finite timestamp_sample");
-  const std::size_t n = scan.points_L.size();
-  if (scan.is_hit.size() != n || (!scan.time_offset_s.empty() && scan.time_offset_s.size() != n) ||
-      (!scan.ring.empty() && scan.ring.size() != n) ||
-      (!scan.intensity.empty() && scan.intensity.size() != n)) {
-    fail("BagScanSource", "per-point vectors differ in length from points_L");
-  }
-  for (const auto& p : scan.points_L) {
-    if (!p.allFinite()) fail("BagScanSource", "non-finite point (drop_non_finite_points is on)");
-  }
+  // drop_non_finite_points is on by default: no non-finite point may come out.
+  cinepilot::fuzz::checkScanShape("BagScanSource", scan);
 }
 
 void checkFrame(const CameraImage& image) {
@@ -131,26 +67,40 @@ void checkFrame(const CameraImage& image) {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  MemoryFile file(data, size);
+  const cinepilot::fuzz::MemoryFile file("fuzz_bag", data, size);
   std::unique_ptr<BagReplay> replay;
   try {
     replay = std::make_unique<BagReplay>(file.path());
-  } catch (const BagError&) {
-    return 0;  // the documented error
+  } catch (const BagError& e) {
+    // The documented error; its message names the file.
+    if (std::string(e.what()).find(file.path()) == std::string::npos) {
+      fail("BagReplay", std::string("BagError does not name the file: ") + e.what());
+    }
+    return 0;
   } catch (const std::exception& e) {
     fail("BagReplay",
          std::string("constructor threw a non-BagError ") + typeid(e).name() + ": " + e.what());
+  } catch (...) {
+    fail("BagReplay", "constructor threw something that is not a std::exception");
   }
   checkStates(*replay);
   try {
-    if (auto scans = replay->scanSource()) drain(*scans, "BagScanSource", checkScan);
-    if (auto frames = replay->frameSource()) drain(*frames, "BagFrameSource", checkFrame);
-  } catch (const BagError&) {
+    if (auto scans = replay->scanSource()) {
+      cinepilot::fuzz::drainSource(*scans, "BagScanSource", checkScan);
+    }
+    if (auto frames = replay->frameSource()) {
+      cinepilot::fuzz::drainSource(*frames, "BagFrameSource", checkFrame);
+    }
+  } catch (const BagError& e) {
     // A source re-opens the bag; the same bytes opened once already, so this cannot happen
     // unless the reader is not deterministic.
-    fail("BagReplay", "a source failed to re-open a bag the replay opened");
+    fail("BagReplay",
+         std::string("a source failed to re-open a bag the replay opened: ") + e.what());
   } catch (const std::exception& e) {
+    // Source<T>::next counts bad input, it does not throw.
     fail("BagReplay", std::string("a source threw ") + typeid(e).name() + ": " + e.what());
+  } catch (...) {
+    fail("BagReplay", "a source threw something that is not a std::exception");
   }
   return 0;
 }

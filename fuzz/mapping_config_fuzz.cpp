@@ -3,7 +3,6 @@
 // mapping::mappingConfigFromYamlString (the text entry of mappingConfigFromYaml).
 #include <cstddef>
 #include <cstdint>
-#include <stdexcept>
 #include <string>
 
 #include "cinepilot/mapping/mapping_config.hpp"
@@ -11,10 +10,10 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
-  try {
-    const cinepilot::mapping::MappingConfig c = cinepilot::mapping::mappingConfigFromYamlString(text);
+  cinepilot::fuzz::checkLoader("mappingConfigFromYaml", [&] {
+    const cinepilot::mapping::MappingConfig c =
+        cinepilot::mapping::mappingConfigFromYamlString(text);
     cinepilot::fuzz::expectValid("mappingConfigFromYaml", c.validate());
-  } catch (const std::invalid_argument&) {
-  }
+  });
   return 0;
 }

@@ -13,9 +13,6 @@
 //     [timestamp_sample, timestamp]; the per-point vectors have the points' length.
 // libpcap itself is a system library and not instrumented: coverage guides through
 // cinepilot's frame parsing, decoder and source, not through libpcap's record reader.
-#include <sys/mman.h>
-#include <unistd.h>
-
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -31,29 +28,6 @@ namespace {
 using namespace cinepilot;
 using namespace cinepilot::drivers;
 using cinepilot::fuzz::fail;
-
-// The input as a file libpcap can fopen(): an anonymous memory file, closed on scope exit.
-class MemoryFile {
- public:
-  MemoryFile(const std::uint8_t* data, std::size_t size) {
-    fd_ = memfd_create("fuzz_pcap", MFD_CLOEXEC);
-    if (fd_ < 0) fail("MemoryFile", "memfd_create failed");
-    std::size_t written = 0;
-    while (written < size) {
-      const ssize_t n = ::write(fd_, data + written, size - written);
-      if (n <= 0) fail("MemoryFile", "write failed");
-      written += static_cast<std::size_t>(n);
-    }
-  }
-  ~MemoryFile() { ::close(fd_); }
-  MemoryFile(const MemoryFile&) = delete;
-  MemoryFile& operator=(const MemoryFile&) = delete;
-  // Each open of /proc/self/fd/N is a new open file description, starting at offset 0.
-  std::string path() const { return "/proc/self/fd/" + std::to_string(fd_); }
-
- private:
-  int fd_ = -1;
-};
 
 // Opening may fail with std::runtime_error (not a capture, unsupported link type): that is
 // the documented error, not a finding.
@@ -90,30 +64,17 @@ void readerPass(const std::string& path) {
 }
 
 void checkScan(const LidarScan& scan) {
-  if (!std::isfinite(scan.timestamp) || !std::isfinite(scan.timestamp_sample)) {
-    fail("Vlp16ScanSource", "non-finite scan stamp");
-  }
+  cinepilot::fuzz::checkScanShape("Vlp16ScanSource", scan);
   if (scan.timestamp_sample > scan.timestamp) {
     fail("Vlp16ScanSource", "timestamp_sample after timestamp");
-  }
-  const std::size_t n = scan.points_L.size();
-  if (scan.is_hit.size() != n || (!scan.time_offset_s.empty() && scan.time_offset_s.size() != n) ||
-      (!scan.ring.empty() && scan.ring.size() != n) ||
-      (!scan.intensity.empty() && scan.intensity.size() != n)) {
-    fail("Vlp16ScanSource", "per-point vectors differ in length from points_L");
   }
   // Offsets are floats relative to timestamp_sample: allow float rounding of the span.
   const double span_s = scan.timestamp - scan.timestamp_sample;
   const double slack_s = 1e-6 + 1e-6 * span_s;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (!scan.points_L[i].allFinite()) fail("Vlp16ScanSource", "non-finite point");
-    if (!scan.time_offset_s.empty()) {
-      const float dt = scan.time_offset_s[i];
-      if (!std::isfinite(dt) || dt < 0.0f || dt > span_s + slack_s) {
-        fail("Vlp16ScanSource", "point time outside [timestamp_sample, timestamp]: offset " +
-                                    std::to_string(dt) + " s, span " + std::to_string(span_s) +
-                                    " s");
-      }
+  for (const float dt : scan.time_offset_s) {
+    if (!std::isfinite(dt) || dt < 0.0f || dt > span_s + slack_s) {
+      fail("Vlp16ScanSource", "point time outside [timestamp_sample, timestamp]: offset " +
+                                  std::to_string(dt) + " s, span " + std::to_string(span_s) + " s");
     }
   }
 }
@@ -124,34 +85,13 @@ void sourcePass(const std::string& path) {
   SourceOptions options;
   options.pace_realtime = false;
   Vlp16ScanSource source("fuzz", std::move(reader), Vlp16DecoderConfig{}, options);
-  std::optional<double> previous_stamp;
-  std::uint64_t delivered = 0;
-  while (true) {
-    const std::optional<double> announced = source.nextStamp();
-    std::optional<LidarScan> scan = source.next(0.0);
-    if (!scan) {
-      if (announced) fail("Vlp16ScanSource", "nextStamp announced a scan next() did not return");
-      break;
-    }
-    ++delivered;
-    if (!announced || *announced != scan->timestamp) {
-      fail("Vlp16ScanSource", "nextStamp differs from the delivered scan's timestamp");
-    }
-    checkScan(*scan);
-    if (previous_stamp && scan->timestamp < *previous_stamp) {
-      fail("Vlp16ScanSource", "scans out of time order: " + std::to_string(*previous_stamp) +
-                                  " -> " + std::to_string(scan->timestamp));
-    }
-    previous_stamp = scan->timestamp;
-  }
-  if (!source.exhausted()) fail("Vlp16ScanSource", "no scan returned but not exhausted");
-  if (source.counters().messages != delivered) fail("Vlp16ScanSource", "messages miscounted");
+  cinepilot::fuzz::drainSource(source, "Vlp16ScanSource", checkScan);
 }
 
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  MemoryFile file(data, size);
+  const cinepilot::fuzz::MemoryFile file("fuzz_pcap", data, size);
   readerPass(file.path());
   sourcePass(file.path());
   return 0;

@@ -3,7 +3,6 @@
 // planning::plannerConfigFromYaml.
 #include <cstddef>
 #include <cstdint>
-#include <stdexcept>
 #include <string>
 
 #include "cinepilot/planning/planner_config_yaml.hpp"
@@ -11,10 +10,9 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
-  try {
+  cinepilot::fuzz::checkLoader("plannerConfigFromYaml", [&] {
     const cinepilot::planning::PlannerConfig c = cinepilot::planning::plannerConfigFromYaml(text);
     cinepilot::fuzz::expectValid("plannerConfigFromYaml", c.validate());
-  } catch (const std::invalid_argument&) {
-  }
+  });
   return 0;
 }

@@ -4,16 +4,14 @@
 // std::invalid_argument").
 #include <cstddef>
 #include <cstdint>
-#include <stdexcept>
 #include <string>
 
 #include "cinepilot/vision/actor_localizer.hpp"
+#include "fuzz_common.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
-  try {
-    (void)cinepilot::vision::parseVisionConfig(text);
-  } catch (const std::invalid_argument&) {
-  }
+  cinepilot::fuzz::checkLoader("parseVisionConfig",
+                               [&] { (void)cinepilot::vision::parseVisionConfig(text); });
   return 0;
 }

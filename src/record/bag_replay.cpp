@@ -8,13 +8,17 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
+#include <vector>
 
 #include <geometry_msgs/PoseStamped.h>
 #include <geometry_msgs/Vector3Stamped.h>
 #include <nav_msgs/Odometry.h>
+#include <ros/exception.h>
+#include <ros/serialization.h>
 #include <rosbag/bag.h>
 #include <rosbag/exceptions.h>
 #include <rosbag/query.h>
@@ -25,6 +29,7 @@
 #include <std_msgs/Float64MultiArray.h>
 #include <std_msgs/String.h>
 #include <tf2_msgs/TFMessage.h>
+#include <boost/make_shared.hpp>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -59,6 +64,202 @@ struct ExactStamp {
 /// Keyed by (stream, bag time [ns] of the message).
 using ExactMap = std::map<std::pair<int, std::int64_t>, ExactStamp>;
 
+BagError damaged(const std::string& path, const std::string& what) {
+  return BagError(BagErrorKind::kDamaged, "replay: '" + path + "' is damaged: " + what);
+}
+
+/// A record header's fields (field_len, "name=value" ...); nullopt when they do not tile it.
+std::optional<std::map<std::string, std::string>> parseFields(const std::string& header) {
+  std::map<std::string, std::string> fields;
+  for (std::size_t at = 0; at < header.size();) {
+    std::uint32_t len = 0;
+    if (header.size() - at < 4) return std::nullopt;
+    std::memcpy(&len, header.data() + at, 4);
+    at += 4;
+    if (len > header.size() - at) return std::nullopt;
+    const std::string field = header.substr(at, len);
+    const std::size_t eq = field.find('=');
+    if (eq == std::string::npos) return std::nullopt;
+    fields[field.substr(0, eq)] = field.substr(eq + 1);
+    at += len;
+  }
+  return fields;
+}
+
+template <class T>
+std::optional<T> fieldAs(const std::map<std::string, std::string>& fields, const char* name) {
+  const auto it = fields.find(name);
+  if (it == fields.end() || it->second.size() != sizeof(T)) return std::nullopt;
+  T value;
+  std::memcpy(&value, it->second.data(), sizeof(T));
+  return value;
+}
+
+/// Walks the bag's records before rosbag reads them. rosbag trusts every length and offset it
+/// reads: a damaged length field makes it allocate whatever the file claims (a fuzzed bag
+/// asked for 2.3 GB), and an index entry or chunk position that does not point at a record
+/// start makes it parse a header out of arbitrary bytes, past the end of its buffer. Checked:
+///  - the top-level records (header_len, header, data_len, data) tile the file, the first is
+///    the file header, and its index_pos is a record start (or 0: unindexed);
+///  - inside an uncompressed chunk, the records tile the chunk's data;
+///  - every index entry (the index data records after a chunk) points at a record start of
+///    that chunk, and the entry count matches the record's length;
+///  - every chunk info record (the index) names a chunk record.
+/// Compressed chunks (bz2, lz4; cinepilot writes none) are checked from the outside only: their
+/// contents exist after rosbag's decompression.
+/// A bag whose process was killed has no index (index_pos = 0) and a last record cut short:
+/// that keeps rosbag's "no index" diagnosis (and its advice to reindex).
+void checkStructure(const std::string& path) {
+  std::ifstream f(path, std::ios::binary | std::ios::ate);
+  const std::uint64_t size = static_cast<std::uint64_t>(f.tellg());
+  auto readAt = [&](std::uint64_t pos, void* out, std::size_t n) {
+    f.seekg(static_cast<std::streamoff>(pos));
+    return static_cast<bool>(f.read(static_cast<char*>(out), static_cast<std::streamsize>(n)));
+  };
+  auto readString = [&](std::uint64_t pos, std::uint32_t n) {
+    std::string s(n, '\0');
+    if (!readAt(pos, s.data(), n)) s.clear();
+    return s;
+  };
+  // Records: header at pos + 4 (header_len bytes), data at data_pos (data_len bytes).
+  struct Chunk {
+    bool compressed = false;
+    // Offsets of the message records in the chunk's data (uncompressed chunks only).
+    std::vector<std::uint32_t> starts;
+  };
+  std::map<std::uint64_t, Chunk> chunks;  // by file position of the chunk record
+  std::set<std::uint64_t> starts;         // every top-level record start
+  std::uint64_t index_pos = 1;
+  std::string problem;  // the first structural problem seen
+  const Chunk* last_chunk = nullptr;
+  std::vector<std::uint64_t> chunk_infos;  // chunk_pos of each chunk info record
+  std::uint64_t pos = 13;
+  bool cut = false;
+  while (pos < size) {
+    std::uint32_t header_len = 0, data_len = 0;
+    if (size - pos < 4 || !readAt(pos, &header_len, 4) || header_len > size - pos - 4) {
+      cut = true;
+      break;
+    }
+    const std::string header = readString(pos + 4, header_len);
+    const std::uint64_t data_len_pos = pos + 4 + header_len;
+    if (size - data_len_pos < 4 || !readAt(data_len_pos, &data_len, 4) ||
+        data_len > size - data_len_pos - 4) {
+      cut = true;
+      break;
+    }
+    const std::uint64_t data_pos = data_len_pos + 4;
+    starts.insert(pos);
+    const auto fields = parseFields(header);
+    const std::optional<std::uint8_t> op =
+        fields ? fieldAs<std::uint8_t>(*fields, "op") : std::nullopt;
+    if (problem.empty()) {
+      if (!op) {
+        problem = "the record at byte " + std::to_string(pos) + " has no valid header";
+      } else if ((pos == 13) != (*op == 0x03)) {
+        problem = pos == 13 ? "the first record is not the file header"
+                            : "a second file header at byte " + std::to_string(pos);
+      }
+    }
+    if (op && *op == 0x03 && pos == 13) {
+      if (const auto ip = fieldAs<std::uint64_t>(*fields, "index_pos")) index_pos = *ip;
+    } else if (op && *op == 0x05) {  // chunk
+      Chunk& chunk = chunks[pos];
+      const auto compression = fields->find("compression");
+      chunk.compressed = compression == fields->end() || compression->second != "none";
+      if (!chunk.compressed && fieldAs<std::uint32_t>(*fields, "size") != data_len &&
+          problem.empty()) {
+        // rosbag asserts that an uncompressed chunk's size is its data's length.
+        problem = "the uncompressed chunk at byte " + std::to_string(pos) +
+                  " does not have the size its header gives";
+      }
+      if (!chunk.compressed) {
+        // Inner records: header_len, header, data_len, data, tiling data_len bytes. The
+        // chunk is read whole, as rosbag will (data_len is within the file: checked above).
+        const std::string data = readString(data_pos, data_len);
+        auto u32 = [&](std::uint64_t at) {
+          std::uint32_t v = 0;
+          std::memcpy(&v, data.data() + at, 4);
+          return v;
+        };
+        std::uint64_t at = 0;
+        while (at < data.size()) {
+          const std::uint64_t left = data.size() - at;
+          const std::uint32_t h = left >= 4 ? u32(at) : 0;
+          const std::uint32_t d =
+              left >= 4 && h <= left - 4 && left - 4 - h >= 4 ? u32(at + 4 + h) : 0;
+          if (left < 4 || h > left - 4 || left - 4 - h < 4 || d > left - 8 - h) {
+            if (problem.empty()) {
+              problem = "a record inside the chunk at byte " + std::to_string(pos) +
+                        " runs past the chunk's end";
+            }
+            break;
+          }
+          // Message data (op 2; what the index points at) or a connection record (op 7).
+          const auto inner = parseFields(data.substr(at + 4, h));
+          const auto inner_op = inner ? fieldAs<std::uint8_t>(*inner, "op") : std::nullopt;
+          if (inner_op != std::uint8_t{0x02} && inner_op != std::uint8_t{0x07}) {
+            if (problem.empty()) {
+              problem = "the record at byte " + std::to_string(at) + " of the chunk at byte " +
+                        std::to_string(pos) + " is neither a message nor a connection";
+            }
+            break;
+          }
+          if (inner_op == std::uint8_t{0x02})
+            chunk.starts.push_back(static_cast<std::uint32_t>(at));
+          at += 8 + std::uint64_t(h) + d;
+        }
+      }
+      last_chunk = &chunk;
+    } else if (op && *op == 0x04) {  // index data: count x (sec, nsec, offset) into last_chunk
+      const auto count = fieldAs<std::uint32_t>(*fields, "count");
+      if (problem.empty()) {
+        if (!count || std::uint64_t(*count) * 12 != data_len) {
+          problem = "the index record at byte " + std::to_string(pos) +
+                    " does not hold the entries it counts";
+        } else if (!last_chunk) {
+          problem = "the index record at byte " + std::to_string(pos) + " follows no chunk";
+        } else if (!last_chunk->compressed) {
+          const std::string entries = readString(data_pos, data_len);
+          for (std::uint32_t i = 0; i < *count && problem.empty(); ++i) {
+            std::uint32_t offset = 0;
+            std::memcpy(&offset, entries.data() + 12 * i + 8, 4);
+            if (!std::binary_search(last_chunk->starts.begin(), last_chunk->starts.end(), offset)) {
+              problem = "index entry " + std::to_string(i) + " of the record at byte " +
+                        std::to_string(pos) + " does not point at a message record of its chunk";
+            }
+          }
+        }
+      }
+    } else if (op && *op == 0x06) {  // chunk info
+      const auto chunk_pos = fieldAs<std::uint64_t>(*fields, "chunk_pos");
+      if (!chunk_pos && problem.empty()) {
+        problem = "the chunk info record at byte " + std::to_string(pos) + " has no chunk_pos";
+      }
+      if (chunk_pos) chunk_infos.push_back(*chunk_pos);
+    }
+    pos = data_pos + data_len;
+  }
+  if (index_pos == 0) return;  // unindexed: rosbag says so (BagUnindexedException)
+  if (cut || pos != size) {
+    throw BagError(BagErrorKind::kUnindexed,
+                   "replay: '" + path +
+                       "' is damaged or truncated (a record runs past the end "
+                       "of the file); try `rosbag reindex " +
+                       path + "`");
+  }
+  if (problem.empty() && starts.count(index_pos) == 0) {
+    problem = "its index position " + std::to_string(index_pos) + " is not a record start";
+  }
+  for (const std::uint64_t chunk_pos : chunk_infos) {
+    if (problem.empty() && chunks.count(chunk_pos) == 0) {
+      problem = "the index names a chunk at byte " + std::to_string(chunk_pos) +
+                " that is not a chunk record";
+    }
+  }
+  if (!problem.empty()) throw damaged(path, problem);
+}
+
 void openBag(rosbag::Bag& bag, const std::string& path) {
   {
     std::ifstream f(path, std::ios::binary);
@@ -75,52 +276,7 @@ void openBag(rosbag::Bag& bag, const std::string& path) {
                          "with '#ROSBAG V2.0'");
     }
   }
-  // Walk the top-level records (header_len, header, data_len, data) before rosbag does: a
-  // damaged length field would otherwise make it allocate whatever the file claims (a fuzzed
-  // bag asked for 2.3 GB). A bag whose process was killed has no index (index_pos = 0) and a
-  // last record cut short: that keeps rosbag's "no index" diagnosis below.
-  {
-    std::ifstream f(path, std::ios::binary | std::ios::ate);
-    const std::uint64_t size = static_cast<std::uint64_t>(f.tellg());
-    std::uint64_t pos = 13, index_pos = 1;
-    bool first = true;
-    f.seekg(13);
-    while (pos < size) {
-      std::uint32_t header_len = 0, data_len = 0;
-      if (!f.read(reinterpret_cast<char*>(&header_len), 4) || header_len > size - pos - 4) break;
-      if (first) {  // the file header record: find index_pos=<uint64>
-        std::string header(header_len, '\0');
-        f.read(header.data(), header_len);
-        for (std::size_t at = 0; at + 4 <= header.size();) {
-          std::uint32_t field_len = 0;
-          std::memcpy(&field_len, header.data() + at, 4);
-          if (field_len > header.size() - at - 4) break;
-          const std::string field = header.substr(at + 4, field_len);
-          if (field.rfind("index_pos=", 0) == 0 && field.size() == 18) {
-            std::memcpy(&index_pos, field.data() + 10, 8);
-          }
-          at += 4 + field_len;
-        }
-        first = false;
-      } else {
-        f.seekg(static_cast<std::streamoff>(header_len), std::ios::cur);
-      }
-      pos += 4 + std::uint64_t(header_len);
-      if (!f.read(reinterpret_cast<char*>(&data_len), 4) || data_len > size - pos - 4) {
-        pos = size + 1;  // cut short
-        break;
-      }
-      pos += 4 + std::uint64_t(data_len);
-      f.seekg(static_cast<std::streamoff>(pos));
-    }
-    if (pos != size && index_pos != 0) {
-      throw BagError(BagErrorKind::kUnindexed,
-                     "replay: '" + path +
-                         "' is damaged or truncated (a record runs past the end "
-                         "of the file); try `rosbag reindex " +
-                         path + "`");
-    }
-  }
+  checkStructure(path);
   try {
     bag.open(path, rosbag::bagmode::Read);
   } catch (const rosbag::BagUnindexedException&) {
@@ -132,6 +288,66 @@ void openBag(rosbag::Bag& bag, const std::string& path) {
   } catch (const std::exception& e) {
     throw BagError(BagErrorKind::kUnindexed, "replay: '" + path + "' is damaged or truncated (" +
                                                  e.what() + "); try `rosbag reindex " + path + "`");
+  }
+}
+
+/// roscpp's deserialiser resizes a vector to the length the message claims before it checks
+/// that the bytes are there, so a damaged length field asks for up to 4 G elements (tens of
+/// GB). This stream checks each array's length against the bytes left in the message first
+/// (every element takes at least one byte); the generated serialisers call `stream.next()`
+/// for every field, at every depth, so the check sees every array.
+class BoundedIStream : public ros::serialization::IStream {
+ public:
+  BoundedIStream(std::uint8_t* data, std::uint32_t count) : IStream(data, count) {}
+  template <class T>
+  void next(T& t) {
+    ros::serialization::deserialize(*this, t);
+  }
+  template <class T, class A>
+  void next(std::vector<T, A>& v) {
+    std::uint32_t len = 0;
+    if (getLength() >= 4) std::memcpy(&len, getData(), 4);
+    if (getLength() < 4 || len > getLength() - 4) {
+      throw ros::serialization::StreamOverrunException(
+          "an array claims " + std::to_string(len) + " elements with " +
+          std::to_string(getLength() < 4 ? 0 : getLength() - 4) + " bytes left in the message");
+    }
+    ros::serialization::deserialize(*this, v);
+  }
+  template <class T>
+  BoundedIStream& operator>>(T& t) {
+    next(t);
+    return *this;
+  }
+};
+
+/// MessageInstance::instantiate<M>() with BoundedIStream: nullptr when the connection's type
+/// is not M; throws ros::Exception (rosbag::BagException, StreamOverrunException) when the
+/// message cannot be read. The record's length was checked against its chunk (checkStructure).
+template <class M>
+boost::shared_ptr<M> readMessage(const rosbag::MessageInstance& m) {
+  if (!m.isType<M>()) return nullptr;
+  const std::uint32_t size = m.size();
+  std::vector<std::uint8_t> bytes(std::max<std::uint32_t>(size, 1));
+  ros::serialization::OStream out(bytes.data(), size);
+  m.write(out);
+  auto msg = boost::make_shared<M>();
+  BoundedIStream in(bytes.data(), size);
+  ros::serialization::deserialize(in, *msg);
+  return msg;
+}
+
+/// readMessage for the constructor, where a message that cannot be read is a BagError naming
+/// the file, the topic, the message's type and time, and what rosbag or roscpp said.
+template <class M>
+boost::shared_ptr<M> readOrThrow(const std::string& path, const rosbag::MessageInstance& m) {
+  try {
+    return readMessage<M>(m);
+  } catch (const ros::Exception& e) {
+    const ros::Time t = m.getTime();
+    throw damaged(path, "the " + m.getDataType() + " message on " + m.getTopic() + " at bag time " +
+                            std::to_string(t.sec) + "." + std::to_string(t.nsec) +
+                            " s cannot be read (" + e.what() + ")");
   }
 }
 
@@ -180,8 +396,12 @@ class BagScanSource final : public ScanSource {
   BagScanSource(std::shared_ptr<const detail::ReplayData> replay, const SourceOptions& options)
       : r_(std::move(replay)), options_(options) {
     openBag(bag_, r_->path);
-    view_ = std::make_unique<rosbag::View>(bag_, rosbag::TopicQuery(r_->config.lidar_topic));
-    it_ = view_->begin();
+    try {
+      view_ = std::make_unique<rosbag::View>(bag_, rosbag::TopicQuery(r_->config.lidar_topic));
+      it_ = view_->begin();
+    } catch (const ros::Exception& e) {
+      throw damaged(r_->path, std::string("reading its index failed (") + e.what() + ")");
+    }
     names_.time = r_->config.point_time_field;
     names_.time_scale = r_->config.point_time_scale;
     names_.ring = r_->config.point_ring_field;
@@ -218,7 +438,7 @@ class BagScanSource final : public ScanSource {
       const std::int64_t bag_ns = detail::nanoseconds(m.getTime());
       sensor_msgs::PointCloud2::ConstPtr cloud;
       try {
-        cloud = m.instantiate<sensor_msgs::PointCloud2>();
+        cloud = readMessage<sensor_msgs::PointCloud2>(m);
       } catch (const std::exception&) {
         cloud.reset();
       }
@@ -312,8 +532,12 @@ class BagFrameSource final : public FrameSource {
   BagFrameSource(std::shared_ptr<const detail::ReplayData> replay, const SourceOptions& options)
       : r_(std::move(replay)), options_(options) {
     openBag(bag_, r_->path);
-    view_ = std::make_unique<rosbag::View>(bag_, rosbag::TopicQuery(r_->config.camera_topic));
-    it_ = view_->begin();
+    try {
+      view_ = std::make_unique<rosbag::View>(bag_, rosbag::TopicQuery(r_->config.camera_topic));
+      it_ = view_->begin();
+    } catch (const ros::Exception& e) {
+      throw damaged(r_->path, std::string("reading its index failed (") + e.what() + ")");
+    }
   }
 
   std::optional<double> nextStamp() override {
@@ -348,7 +572,7 @@ class BagFrameSource final : public FrameSource {
       bool ok = false;
       try {
         if (r_->camera_compressed) {
-          auto msg = m.instantiate<sensor_msgs::CompressedImage>();
+          auto msg = readMessage<sensor_msgs::CompressedImage>(m);
           if (msg && !msg->data.empty()) {
             image.bgr = cv::imdecode(msg->data, cv::IMREAD_COLOR);
             ok = !image.bgr.empty();
@@ -356,7 +580,7 @@ class BagFrameSource final : public FrameSource {
             header_stamp = msg->header.stamp;
           }
         } else {
-          auto msg = m.instantiate<sensor_msgs::Image>();
+          auto msg = readMessage<sensor_msgs::Image>(m);
           if (msg) {
             ok = imageToBgr(*msg, &image.bgr);
             header_seq = msg->header.seq;
@@ -411,7 +635,9 @@ Eigen::Vector3d vec(const geometry_msgs::Vector3& p) { return {p.x, p.y, p.z}; }
 }  // namespace
 
 // ----------------------------------------------------------------------------------------
-BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
+// A function-try-block: whatever rosbag throws while the constructor walks the index (views,
+// counts) comes out as a BagError; messages that cannot be read are named by readOrThrow.
+BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) try {
   auto d = std::make_shared<detail::ReplayData>();
   d->path = path;
   d->config = config;
@@ -458,7 +684,7 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
   if (has(config.meta_topic) && types[config.meta_topic] == "std_msgs/String") {
     forEach(config.meta_topic, [&](const rosbag::MessageInstance& m) {
       if (d->has_meta) return;
-      auto s = m.instantiate<std_msgs::String>();
+      auto s = readOrThrow<std_msgs::String>(path, m);
       if (!s) return;
       try {
         const auto j = nlohmann::json::parse(s->data);
@@ -520,7 +746,7 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
   if (config.pose_type == "auto" && has(config.vehicle_state_topic) &&
       types[config.vehicle_state_topic] == kFloat64Array) {
     forEach(config.vehicle_state_topic, [&](const rosbag::MessageInstance& m) {
-      auto a = m.instantiate<std_msgs::Float64MultiArray>();
+      auto a = readOrThrow<std_msgs::Float64MultiArray>(path, m);
       if (!a || a->data.size() != static_cast<std::size_t>(topics::kVehicleStateSize)) return;
       const auto& v = a->data;
       VehicleState s;
@@ -562,40 +788,38 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
     if (!pose_topic.empty()) {
       const std::string world = stripSlash(config.tf_world_frame);
       const std::string body = stripSlash(config.tf_body_frame);
+      // A message that cannot be read is a BagError (readOrThrow), as on every stream read
+      // here; only the scan and frame sources skip bad messages (and count them).
       forEach(pose_topic, [&](const rosbag::MessageInstance& m) {
-        try {
-          if (kind == "odometry") {
-            auto o = m.instantiate<nav_msgs::Odometry>();
-            if (!o) return;
+        if (kind == "odometry") {
+          auto o = readOrThrow<nav_msgs::Odometry>(path, m);
+          if (!o) return;
+          RawPose p;
+          p.stamp_ns = detail::nanoseconds(o->header.stamp);
+          p.position = vec(o->pose.pose.position);
+          p.q = detail::fromMsg(o->pose.pose.orientation);
+          p.twist_linear = vec(o->twist.twist.linear);
+          raw.push_back(p);
+        } else if (kind == "pose") {
+          auto o = readOrThrow<geometry_msgs::PoseStamped>(path, m);
+          if (!o) return;
+          RawPose p;
+          p.stamp_ns = detail::nanoseconds(o->header.stamp);
+          p.position = vec(o->pose.position);
+          p.q = detail::fromMsg(o->pose.orientation);
+          raw.push_back(p);
+        } else {
+          auto tf = readOrThrow<tf2_msgs::TFMessage>(path, m);
+          if (!tf) return;
+          for (const auto& t : tf->transforms) {
+            if (stripSlash(t.header.frame_id) != world || stripSlash(t.child_frame_id) != body)
+              continue;
             RawPose p;
-            p.stamp_ns = detail::nanoseconds(o->header.stamp);
-            p.position = vec(o->pose.pose.position);
-            p.q = detail::fromMsg(o->pose.pose.orientation);
-            p.twist_linear = vec(o->twist.twist.linear);
+            p.stamp_ns = detail::nanoseconds(t.header.stamp);
+            p.position = vec(t.transform.translation);
+            p.q = detail::fromMsg(t.transform.rotation);
             raw.push_back(p);
-          } else if (kind == "pose") {
-            auto o = m.instantiate<geometry_msgs::PoseStamped>();
-            if (!o) return;
-            RawPose p;
-            p.stamp_ns = detail::nanoseconds(o->header.stamp);
-            p.position = vec(o->pose.position);
-            p.q = detail::fromMsg(o->pose.orientation);
-            raw.push_back(p);
-          } else {
-            auto tf = m.instantiate<tf2_msgs::TFMessage>();
-            if (!tf) return;
-            for (const auto& t : tf->transforms) {
-              if (stripSlash(t.header.frame_id) != world || stripSlash(t.child_frame_id) != body)
-                continue;
-              RawPose p;
-              p.stamp_ns = detail::nanoseconds(t.header.stamp);
-              p.position = vec(t.transform.translation);
-              p.q = detail::fromMsg(t.transform.rotation);
-              raw.push_back(p);
-            }
           }
-        } catch (const std::exception&) {
-          // A corrupt message: skipped (the count below tells whether anything was usable).
         }
       });
       d->streams.push_back("pose: " + pose_topic + " (" + kind + ", " + std::to_string(raw.size()) +
@@ -620,13 +844,14 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
       using M = typename decltype(tag)::type;
       rosbag::View v(bag, rosbag::TopicQuery(topic));
       for (const rosbag::MessageInstance& m : v) {
+        // A message that cannot be read is skipped, as the scan and frame sources skip it.
         try {
-          auto msg = m.instantiate<M>();
+          auto msg = readMessage<M>(m);
           if (msg) {
             first = std::min(first, detail::nanoseconds(msg->header.stamp));
             return;
           }
-        } catch (const std::exception&) {
+        } catch (const ros::Exception&) {
         }
       }
     };
@@ -656,7 +881,7 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
       if (types[config.gimbal_topic] != kVector3Stamped)
         throw wrongType(config.gimbal_topic, kVector3Stamped);
       forEach(config.gimbal_topic, [&](const rosbag::MessageInstance& m) {
-        auto g = m.instantiate<geometry_msgs::Vector3Stamped>();
+        auto g = readOrThrow<geometry_msgs::Vector3Stamped>(path, m);
         if (!g) return;
         GimbalAngles a;
         a.roll_rad = g->vector.x;
@@ -715,7 +940,7 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
   if (d->has_meta && has(config.exact_stamps_topic) &&
       types[config.exact_stamps_topic] == kFloat64Array) {
     forEach(config.exact_stamps_topic, [&](const rosbag::MessageInstance& m) {
-      auto a = m.instantiate<std_msgs::Float64MultiArray>();
+      auto a = readOrThrow<std_msgs::Float64MultiArray>(path, m);
       if (!a || a->data.size() != 5) return;
       ExactStamp e;
       e.sequence = static_cast<std::uint64_t>(a->data[1]);
@@ -730,7 +955,7 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
   // Truth boxes.
   if (has(config.truth_box_topic) && types[config.truth_box_topic] == kFloat64Array) {
     forEach(config.truth_box_topic, [&](const rosbag::MessageInstance& m) {
-      auto a = m.instantiate<std_msgs::Float64MultiArray>();
+      auto a = readOrThrow<std_msgs::Float64MultiArray>(path, m);
       if (!a || a->data.size() != static_cast<std::size_t>(topics::kTruthBoxSize)) return;
       TruthBox b;
       b.timestamp = d->has_meta ? a->data[0] : secondsOf(m.getTime(), d->offset_ns);
@@ -748,12 +973,14 @@ BagReplay::BagReplay(const std::string& path, const ReplayConfig& config) {
       types[config.camera_info_topic] == "sensor_msgs/CameraInfo") {
     rosbag::View v(bag, rosbag::TopicQuery(config.camera_info_topic));
     for (const rosbag::MessageInstance& m : v) {
-      auto info = m.instantiate<sensor_msgs::CameraInfo>();
+      auto info = readOrThrow<sensor_msgs::CameraInfo>(path, m);
       if (info) d->camera_model = detail::fromCameraInfo(*info);
       break;
     }
   }
   impl_ = std::move(d);
+} catch (const ros::Exception& e) {
+  throw damaged(path, std::string("reading its index failed (") + e.what() + ")");
 }
 
 BagReplay::~BagReplay() = default;

@@ -1,7 +1,8 @@
 // record: BagRecorder -> bag -> BagReplay round trips (bit-exact), rosbag-level content,
-// error handling (not a bag, truncated, killed, missing streams), foreign bags (Odometry /
-// PoseStamped / TF poses, raw images, no gimbal), the replay config, and a bag written by
-// Python's rosbag from the real VLP-16 capture and UAV123 frames.
+// error handling (not a bag, truncated, killed, missing streams, damaged records and
+// messages), foreign bags (Odometry / PoseStamped / TF poses, raw images, no gimbal), the
+// replay config, and a bag written by Python's rosbag from the real VLP-16 capture and
+// UAV123 frames.
 
 #include <gtest/gtest.h>
 
@@ -15,7 +16,9 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <thread>
+#include <typeinfo>
 
 #include <geometry_msgs/PolygonStamped.h>
 #include <geometry_msgs/PoseStamped.h>
@@ -28,6 +31,8 @@
 #include <sensor_msgs/CompressedImage.h>
 #include <sensor_msgs/Image.h>
 #include <sensor_msgs/PointCloud2.h>
+#include <std_msgs/Float64MultiArray.h>
+#include <std_msgs/String.h>
 #include <std_msgs/UInt8MultiArray.h>
 #include <tf2_msgs/TFMessage.h>
 #include <nlohmann/json.hpp>
@@ -607,6 +612,113 @@ TEST(BagReplayErrors, TruncatedBagSaysReindexAndReindexRecoversCompleteChunks) {
   EXPECT_GT(n, 0u);
   EXPECT_LT(n, s.scans.size());
   EXPECT_EQ(scans->counters().bad_packets, 0u);
+}
+
+// Damaged bags whose record lengths still tile the file (so the top-level walk alone does not
+// see it): before, rosbag's BagFormatException ("Error parsing header"), roscpp's
+// StreamOverrunException or a multi-GB allocation for a damaged array length escaped the
+// constructor (fuzz_bag_replay found the first one). Each is now a BagError(kDamaged) that
+// names the file and what is wrong.
+TEST(BagReplayErrors, DamagedRecordsAndMessagesAreBagErrors) {
+  const fs::path dir = tempDir();
+  const std::string good = (dir / "good.bag").string();
+  constexpr double kFirstStamp = 1234.5;  // state 0's first value: findable in the file
+  const std::string meta_json =
+      R"({"format": "cinepilot-bag", "epoch_offset_ns": 1700000000000000000})";
+  {
+    rosbag::Bag bag(good, rosbag::bagmode::Write);
+    std_msgs::String meta;
+    meta.data = meta_json;
+    bag.write(topics::kMeta, ros::Time(1700000000, 0), meta);
+    for (int i = 0; i < 6; ++i) {
+      std_msgs::Float64MultiArray a;
+      a.data.assign(topics::kVehicleStateSize, 0.0);
+      a.data[0] = a.data[1] = kFirstStamp + 0.01 * i;
+      a.data[2] = i;
+      bag.write(topics::kVehicleState, ros::Time(1700001234, 500000000 + 10000000 * i), a);
+    }
+  }
+  ReplayConfig rc;  // states only
+  rc.require_lidar = false;
+  rc.require_camera = false;
+  {
+    const BagReplay replay(good, rc);  // the undamaged bag opens
+    ASSERT_EQ(replay.states().size(), 6u);
+    EXPECT_TRUE(replay.hasMeta());
+  }
+  std::string bytes;
+  {
+    std::ifstream f(good, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  }
+  auto at = [&](const std::string& needle) {
+    const std::size_t pos = bytes.find(needle);
+    EXPECT_NE(pos, std::string::npos) << "not in the bag: " << needle;
+    return pos;
+  };
+  auto u32 = [](std::uint32_t v) { return std::string(reinterpret_cast<const char*>(&v), 4); };
+  std::string first_stamp(8, '\0');
+  std::memcpy(first_stamp.data(), &kFirstStamp, 8);
+
+  struct Case {
+    const char* name;
+    std::size_t pos;                  // where the patch goes
+    std::string patch;                // bytes written there
+    std::vector<std::string> expect;  // in the message besides the path
+  };
+  std::vector<Case> cases = {
+      // The meta string's length past the end of the message: StreamOverrunException.
+      {"string_overrun",
+       at(meta_json) - 4,
+       u32(0x7ffffff0u),
+       {topics::kMeta, "std_msgs/String", "cannot be read"}},
+      // The state array's length 2^32 - 16 doubles (32 GiB): refused before it is allocated.
+      {"array_length",
+       at(first_stamp) - 4,
+       u32(0xfffffff0u),
+       {topics::kVehicleState, "claims 4294967280 elements"}},
+      // A message record's op field length: its header no longer parses (rosbag: "Error
+      // parsing header").
+      {"record_header",
+       at(std::string("op=\x02", 4)) - 4,
+       u32(0x00ffffffu),
+       {"neither a message nor a connection"}},
+      // The file header's index_pos and a chunk info's chunk_pos one byte off: rosbag would
+      // parse a record header out of the middle of a record.
+      {"index_pos", at("index_pos=") + 10, "", {"index position", "not a record start"}},
+      {"chunk_pos", at("chunk_pos=") + 10, "", {"not a chunk record"}},
+  };
+  for (Case& c : cases) {
+    if (c.patch.empty()) {  // the 8-byte position + 1
+      std::uint64_t v = 0;
+      std::memcpy(&v, bytes.data() + c.pos, 8);
+      ++v;
+      c.patch.assign(reinterpret_cast<const char*>(&v), 8);
+    }
+    std::string damaged = bytes;
+    damaged.replace(c.pos, c.patch.size(), c.patch);
+    const std::string path = (dir / (std::string(c.name) + ".bag")).string();
+    {
+      std::ofstream f(path, std::ios::binary);
+      f.write(damaged.data(), static_cast<std::streamsize>(damaged.size()));
+    }
+    std::string msg;
+    try {
+      BagReplay replay(path, rc);
+      ADD_FAILURE() << c.name << ": no BagError";
+      continue;
+    } catch (const BagError& e) {
+      msg = e.what();
+      EXPECT_EQ(e.kind(), BagErrorKind::kDamaged) << c.name << ": " << msg;
+    } catch (const std::exception& e) {
+      ADD_FAILURE() << c.name << ": " << typeid(e).name() << " escaped: " << e.what();
+      continue;
+    }
+    EXPECT_NE(msg.find(path), std::string::npos) << c.name << ": " << msg;
+    for (const std::string& e : c.expect) {
+      EXPECT_NE(msg.find(e), std::string::npos) << c.name << ": '" << e << "' not in: " << msg;
+    }
+  }
 }
 
 TEST(BagReplayErrors, RecordingKilledWithSigkillIsRecoverable) {

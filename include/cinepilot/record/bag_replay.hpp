@@ -51,6 +51,9 @@ enum class BagErrorKind {
   kMissingStream,  ///< a required stream (LiDAR points, camera images, vehicle pose) is absent
   kWrongType,      ///< a configured topic holds a message type the replay cannot read
   kBadConfig,      ///< ReplayConfig / `replay:` section invalid
+  /// A record, index entry or message cannot be read (a damaged file): what() names what
+  /// is wrong, e.g. the topic and bag time of the message.
+  kDamaged,
 };
 
 /// What BagReplay and replayConfigFromYaml throw; what() is a one-line message naming the
@@ -156,7 +159,10 @@ class ReplayFlight final : public control::FlightInterface {
 class BagReplay {
  public:
   /// Opens and validates the bag, reads the pose, gimbal, truth and stamp streams.
-  /// @throws BagError (kind and message say what is wrong and what to do).
+  /// @throws BagError (kind and message say what is wrong and what to do), and nothing else:
+  /// rosbag's and roscpp's exceptions on a damaged file come out as kDamaged (a message on
+  /// one of the streams read here that cannot be read is one too; the scan and frame sources
+  /// skip such messages and count them in `bad_packets`).
   explicit BagReplay(const std::string& path, const ReplayConfig& config = {});
   ~BagReplay();
   BagReplay(const BagReplay&) = delete;
