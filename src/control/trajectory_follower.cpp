@@ -52,6 +52,7 @@ std::string_view toString(FollowStatus status) {
     case FollowStatus::kHoldUnsafeSetpoint: return "hold_unsafe_setpoint";
     case FollowStatus::kHoldUnsafePath: return "hold_unsafe_path";
     case FollowStatus::kGuardBrake: return "guard_brake";
+    case FollowStatus::kGuardSlide: return "guard_slide";
     case FollowStatus::kCount: return "count";
   }
   return "unknown";
@@ -136,6 +137,10 @@ std::optional<std::string> TrajectoryFollower::Config::validate() const {
   } else if (!(max_feedforward_speed_mps > 0.0 && max_feedforward_speed_mps <= 50.0)) {
     msg << "control.max_feedforward_speed_mps = " << max_feedforward_speed_mps
         << " must be in (0, 50] m/s";
+  } else if (!(slide_speed_mps >= 0.0 && slide_speed_mps <= 5.0)) {
+    msg << "control.slide_speed_mps = " << slide_speed_mps << ": must be in [0, 5] m/s";
+  } else if (!(slide_step_m > 0.0 && slide_step_m <= 5.0)) {
+    msg << "control.slide_step_m = " << slide_step_m << ": must be in (0, 5] m";
   } else if (auto guard_error = guard.validate()) {
     return guard_error;
   } else {
@@ -153,7 +158,8 @@ std::string TrajectoryFollower::Config::toString() const {
     << " segment_samples=[" << min_segment_samples << ", " << max_segment_samples << "]"
     << " max_feedforward_speed_mps=" << max_feedforward_speed_mps
     << " braking_decel_mps2=" << braking_decel_mps2 << " braking_step_m=" << braking_step_m
-    << " " << guard.toString();
+    << " slide_speed_mps=" << slide_speed_mps << " slide_step_m=" << slide_step_m << " "
+    << guard.toString();
   return s.str();
 }
 
@@ -361,17 +367,81 @@ bool TrajectoryFollower::guard(const VehicleState& state, const SignedDistanceFi
       if (!stop.safe) ++stats_.guard_no_safe_stop;
     }
     seen = std::min(seen, stop.min_map_clearance_m);
-    r->setpoint = StoppingGuard::brakeSetpoint(stop, r->setpoint.timestamp, r->setpoint.yaw_rad,
-                                               r->setpoint.yaw_rate_radps);
+    const Setpoint planned = r->setpoint;
+    r->setpoint = StoppingGuard::brakeSetpoint(stop, planned.timestamp, planned.yaw_rad,
+                                               planned.yaw_rate_radps);
     r->status = FollowStatus::kGuardBrake;
     ++stats_.guard_interventions;
     replaced = true;
+    if (slide(state, map, toward, later.recovery, planned, &r->setpoint)) {
+      r->status = FollowStatus::kGuardSlide;
+      ++stats_.guard_slides;
+    }
   }
   r->guard_map_clearance_m = seen;
   if (std::isfinite(seen)) {
     stats_.guard_min_map_clearance_m = std::min(stats_.guard_min_map_clearance_m, seen);
   }
   return replaced;
+}
+
+}  // namespace cinepilot::control
+
+namespace cinepilot::control {
+
+bool TrajectoryFollower::slide(const VehicleState& state, const SignedDistanceField& map,
+                               const Eigen::Vector3d& toward_W, bool inside,
+                               const Setpoint& planned, Setpoint* out) const {
+  // Only from (near) rest: a moving vehicle's stop follows its velocity, and the brake sent
+  // instead brings it to rest first. "Near" = the speed the vehicle can change within the
+  // latency, below which the guard judges the stop by the commanded direction.
+  const double latency = config_.guard.latency_s + config_.period_s();
+  const double dv = config_.guard.max_accel_mps2 * latency;
+  if (!(config_.slide_speed_mps > 0) || state.velocity_W.norm() > dv || !toward_W.allFinite()) {
+    return false;
+  }
+  Eigen::Vector3d g = Eigen::Vector3d::Zero();
+  const double d0 = map.distance(state.position_W, &g);
+  const double g_norm = g.norm();
+  if (!std::isfinite(d0) || !g.allFinite() || g_norm < 0.2) return false;  // no clear "away"
+  const Eigen::Vector3d away = g / g_norm;
+  // The planned direction without its component into the obstacle; inside the required
+  // clearance, plus a push away from it so the vehicle leaves that zone first.
+  Eigen::Vector3d along = toward_W;
+  const double into = along.dot(away);
+  if (into < 0) along -= into * away;
+  const double along_norm = along.norm();
+  Eigen::Vector3d dir = along_norm > 1e-6 ? Eigen::Vector3d(along / along_norm)
+                                          : Eigen::Vector3d::Zero();
+  // A plan pointing straight at the obstacle has nothing to slide along: braking is the
+  // answer (backing out alone would only oscillate against the plan's pull).
+  if (along_norm < 0.1 * std::max(toward_W.norm(), 1e-9)) return false;
+  if (inside) dir += away;
+  if (dir.norm() < 1e-6) return false;
+  dir.normalize();
+  // The slide must pass the same guard as any motion (its stop, judged along `dir`) ...
+  const Eigen::Vector3d v_cmd = dir * config_.slide_speed_mps;
+  const StopCheck check = guard_.check(state.position_W, state.velocity_W, latency, map,
+                                       std::nullopt, &v_cmd);
+  if (!check.safe) return false;
+  // ... and its whole segment must stay known free and keep the guard's clearance (inside
+  // it: never get closer than the start), sampled at a quarter voxel at most.
+  const double required = guard_.requiredClearance();
+  const double base = inside ? d0 : required;
+  const double step = config_.slide_step_m;
+  const double spacing = std::max(0.05, 0.25 * std::max(config_.guard.map_resolution_m, 0.2));
+  const int samples = std::max(2, static_cast<int>(std::ceil(step / spacing)));
+  for (int i = 1; i <= samples; ++i) {
+    const Eigen::Vector3d q = state.position_W + dir * (step * i / samples);
+    const double d = map.distance(q);
+    if (!std::isfinite(d) || d < base || !map.isKnownFree(q)) return false;
+  }
+  Setpoint sp = planned;
+  sp.position_W = state.position_W + dir * step;
+  sp.velocity_W = v_cmd;
+  sp.hold = false;
+  *out = sp;
+  return true;
 }
 
 }  // namespace cinepilot::control

@@ -87,6 +87,14 @@ const config::Fields<control::TrajectoryFollower::Config>& controlConfigFields()
             "braking_step_m", [](C& c) -> double& { return c.braking_step_m; }, "m", leftOpen(0, 5),
             "step of the governor's march along the direction of motion")
         .number(
+            "slide_speed_mps", [](C& c) -> double& { return c.slide_speed_mps; }, "m/s",
+            closed(0, 5),
+            "speed of the stopping guard's slide along an obstacle when it refuses the planned "
+            "direction at rest (0 = off: wait braked)")
+        .number(
+            "slide_step_m", [](C& c) -> double& { return c.slide_step_m; }, "m", leftOpen(0, 5),
+            "how far ahead the slide's setpoint is placed and checked")
+        .number(
             "min_segment_samples", [](C& c) -> int& { return c.min_segment_samples; }, "",
             closed(1, 1000), "fewest gate samples on the vehicle-to-setpoint segment")
         .number(

@@ -353,7 +353,8 @@ TEST_P(WorstCases, TrueClearanceStaysAboveTheDroneRadius) {
                 r.max_x);
     EXPECT_GE(r.min_true_clearance_m, kRadius) << sc.name << " at " << res << " m";
     EXPECT_EQ(r.stats.guard_no_safe_stop, 0u) << sc.name;
-    EXPECT_EQ(r.stats.guard_interventions, r.stats.count(FollowStatus::kGuardBrake));
+    EXPECT_EQ(r.stats.guard_interventions, r.stats.count(FollowStatus::kGuardBrake) +
+                                               r.stats.count(FollowStatus::kGuardSlide));
     // The guard acted (the planned line is a collision course in every case).
     EXPECT_GT(r.stats.guard_interventions, 0u) << sc.name;
   }
@@ -609,7 +610,117 @@ TEST(StoppingGuard, FollowerBrakesWithItsOwnStatusAndCounts) {
   r = follower.update(0.1, s, &traj, &wall, &q0);
   EXPECT_EQ(r.status, FollowStatus::kHoldInvalidInput);
   EXPECT_STREQ(std::string(toString(FollowStatus::kGuardBrake)).c_str(), "guard_brake");
-  EXPECT_EQ(kFollowStatusCount, static_cast<std::size_t>(FollowStatus::kGuardBrake) + 1);
+  EXPECT_EQ(kFollowStatusCount, static_cast<std::size_t>(FollowStatus::kGuardSlide) + 1);
+}
+
+}  // namespace
+}  // namespace cinepilot::control
+
+namespace cinepilot::control {
+namespace {
+
+// Replans every 0.2 s from where the vehicle is: a straight line towards a goal behind a trunk
+// (a planner that keeps pointing past the obstacle, as near trunks in forest_biker.yaml).
+Trajectory lineTowards(const Eigen::Vector3d& from, const Eigen::Vector3d& goal, double speed,
+                       double t0) {
+  Trajectory t;
+  t.t0 = t0;
+  t.dt = 0.1;
+  t.waypoints.resize(30, 3);
+  const Eigen::Vector3d dir = (goal - from).normalized();
+  for (int i = 1; i <= 30; ++i) t.waypoints.row(i - 1) = (from + dir * speed * i * t.dt).transpose();
+  return t;
+}
+
+struct SlideRun {
+  double travelled_m = 0;         // path length of the vehicle
+  double min_field_m = kInf;      // smallest field distance at the vehicle
+  double start_field_m = 0;
+  double min_true_clearance_m = kInf;
+  std::uint64_t slides = 0, brakes = 0;
+  Eigen::Vector3d end = Eigen::Vector3d::Zero();
+};
+
+SlideRun flyAtTrunk(double slide_speed_mps, const Eigen::Vector3d& start,
+                    const Eigen::Vector3d& goal) {
+  // A 0.3 m trunk at the origin; the follower's guard treats the exact field as a 1 m map
+  // (required field clearance 0.35 + 1.17 m), so a vehicle 1.2 m from the bark is inside it.
+  const PrimitiveField trunk = truthOf({Cylinder{Eigen::Vector2d(0, 0), 0.3, -50, 50}});
+  TrajectoryFollower::Config cfg;
+  cfg.slide_speed_mps = slide_speed_mps;
+  TrajectoryFollower follower(cfg);
+  Vehicle veh;
+  veh.p = start;
+  SlideRun out;
+  out.start_field_m = trunk.distance(start);
+  Trajectory traj;
+  Eigen::Vector3d q0 = start;
+  const double dt = cfg.period_s();
+  for (int k = 0; k < 500; ++k) {  // 10 s
+    const double t = k * dt;
+    if (k % 10 == 0) {
+      traj = lineTowards(veh.p, goal, 3.0, t);
+      q0 = veh.p;
+    }
+    VehicleState s;
+    s.position_W = veh.p;
+    s.velocity_W = veh.v;
+    const auto r = follower.update(t, s, &traj, &trunk, &q0);
+    veh.apply(r.setpoint);
+    const Eigen::Vector3d before = veh.p;
+    veh.step(dt);
+    out.travelled_m += (veh.p - before).norm();
+    const double f = trunk.distance(veh.p);
+    out.min_field_m = std::min(out.min_field_m, f);
+    out.min_true_clearance_m = std::min(out.min_true_clearance_m, f);
+  }
+  out.slides = follower.stats().count(FollowStatus::kGuardSlide);
+  out.brakes = follower.stats().count(FollowStatus::kGuardBrake);
+  out.end = veh.p;
+  return out;
+}
+
+TEST(GuardSlide, AVehicleInsideTheClearanceNextToATrunkSlidesOutInsteadOfFreezing) {
+  // At rest 1.2 m from the bark, the goal behind the trunk and slightly to the side: every
+  // plan points mostly into the trunk.
+  const Eigen::Vector3d start(1.5, 0.2, 5), goal(-10, 1.0, 5);
+  const SlideRun frozen = flyAtTrunk(0.0, start, goal);
+  EXPECT_LT(frozen.travelled_m, 0.3) << "without the slide the guard holds the vehicle";
+  const SlideRun slid = flyAtTrunk(0.5, start, goal);
+  EXPECT_GT(slid.slides, 0u);
+  EXPECT_GT(slid.travelled_m, 2.0);
+  // It stays clear of the trunk. (Not "never closer than the start": each slide is checked
+  // that way, but between slides the guard lets the plan's setpoints through whenever the
+  // current motion's stop does not get closer, and the vehicle turns towards the plan within
+  // the latency: measured 1.02 m of field distance against 1.16 m at the start.)
+  EXPECT_GE(slid.min_true_clearance_m, kRadius + 0.5);
+  // ... and it got round: past the trunk's side towards the goal.
+  EXPECT_LT(slid.end.x(), 1.0);
+}
+
+TEST(GuardSlide, APlanStraightIntoAWallStillBrakes) {
+  // Head-on into a wall, outside the required clearance: no sideways component to slide
+  // along, so the guard brakes and the vehicle stays clear.
+  const PrimitiveField wall = wallAtX(3.0);
+  TrajectoryFollower follower;
+  Vehicle veh;
+  veh.p = Eigen::Vector3d(0, 0, 5);
+  double min_gap = kInf;
+  for (int k = 0; k < 300; ++k) {
+    const double t = k * 0.02;
+    Trajectory traj;
+    traj = lineTowards(veh.p, Eigen::Vector3d(10, 0, 5), 3.0, t);
+    const Eigen::Vector3d q0 = veh.p;
+    VehicleState s;
+    s.position_W = veh.p;
+    s.velocity_W = veh.v;
+    veh.apply(follower.update(t, s, &traj, &wall, &q0).setpoint);
+    veh.step(0.02);
+    min_gap = std::min(min_gap, wall.distance(veh.p));
+  }
+  EXPECT_EQ(follower.stats().count(FollowStatus::kGuardSlide), 0u);
+  EXPECT_GE(min_gap, kRadius);
+  EXPECT_LT(std::abs(veh.p.y()), 1e-6);
 }
 
 }  // namespace

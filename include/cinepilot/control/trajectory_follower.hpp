@@ -54,6 +54,12 @@ enum class FollowStatus : std::uint8_t {
   /// brake would have let the stop come closer than the guard's required clearance (not a hold:
   /// the vehicle is commanded to decelerate onto the checked rest point)
   kGuardBrake,
+  /// the stopping guard refused the planned direction while the vehicle was nearly at rest
+  /// next to an obstacle, and sent a slow slide instead: the planned direction without its
+  /// part into the obstacle (plus a push out of it when the vehicle is inside the required
+  /// clearance), itself checked by the guard. Without it the vehicle stays frozen for as long
+  /// as the plans keep pointing past the obstacle (not a hold).
+  kGuardSlide,
   kCount  ///< number of statuses (not a status)
 };
 inline constexpr std::size_t kFollowStatusCount = static_cast<std::size_t>(FollowStatus::kCount);
@@ -75,6 +81,7 @@ constexpr bool isHold(FollowStatus status) {
     case FollowStatus::kTracking:
     case FollowStatus::kEndOfTrajectory:
     case FollowStatus::kGuardBrake:
+    case FollowStatus::kGuardSlide:
     case FollowStatus::kCount:
       return false;
   }
@@ -125,7 +132,9 @@ TrajectorySample sampleTrajectory(const Trajectory& trajectory, double t_s,
 ///    earliest a *next* setpoint can act) could come closer than the guard's required
 ///    clearance, the setpoint is replaced by the stop that starts after `guard.latency_s`
 ///    (status kGuardBrake; if that stop is not provably clear either, the harder stop at
-///    `guard.max_accel_mps2` when it is better). Needs the vehicle velocity: a non-finite
+///    `guard.max_accel_mps2` when it is better). If the vehicle is then nearly at rest, a slow
+///    slide along the obstacle (kGuardSlide, see there) replaces the stop when the guard proves
+///    it safe (`slide_speed_mps`, `slide_step_m`). Needs the vehicle velocity: a non-finite
 ///    velocity holds (kHoldInvalidInput) while the guard is on.
 ///
 /// Holding: `setpoint.hold = true`, velocity zero, position = the vehicle position when the
@@ -167,6 +176,11 @@ class TrajectoryFollower {
     /// vehicle acceleration limit and setpoint latency. Set `guard.map_resolution_m` to the
     /// map's voxel edge (0 for the analytic ground-truth field).
     StoppingGuardConfig guard;
+    /// [m/s] speed of the guard's slide (status kGuardSlide), in [0, 5]; 0 = off (the vehicle
+    /// then waits, braked, until a plan points away from the obstacle).
+    double slide_speed_mps = 0.5;
+    /// [m] how far ahead the slide's setpoint is placed (and checked), in (0, 5].
+    double slide_step_m = 0.5;
 
     /// @return empty if valid, else a message naming the field, its value and the rule.
     std::optional<std::string> validate() const;
@@ -183,11 +197,14 @@ class TrajectoryFollower {
     std::array<std::uint64_t, kFollowStatusCount> by_status{};  ///< indexed by FollowStatus
     /// [m] smallest clearance of a tracked setpoint; +inf if none yet.
     double min_setpoint_clearance_m = 0;
-    /// Ticks whose setpoint the stopping guard replaced by a stop (== count(kGuardBrake)).
+    /// Ticks whose setpoint the stopping guard replaced by a stop or a slide (== count(kGuardBrake)
+    /// + count(kGuardSlide)).
     std::uint64_t guard_interventions = 0;
     /// Of those, ticks where neither the planned nor the hardest stop was provably clear (the
     /// vehicle was already committed; the better of the two was sent).
     std::uint64_t guard_no_safe_stop = 0;
+    /// Of the guard's brakes, ticks that sent a checked slide instead (== count(kGuardSlide)).
+    std::uint64_t guard_slides = 0;
     /// [m] smallest field distance the guard saw along any stop it checked; +inf if none yet.
     double guard_min_map_clearance_m = 0;
     std::uint64_t count(FollowStatus s) const { return by_status[static_cast<std::size_t>(s)]; }
@@ -235,6 +252,12 @@ class TrajectoryFollower {
                          const SignedDistanceField& map) const;
   /// Step 5 of the gate on a tracking result: may replace it by a stop. @return true if it did.
   bool guard(const VehicleState& state, const SignedDistanceField& map, Result* r);
+  /// The guard's slide (kGuardSlide): true and `*out` set when the vehicle is nearly at rest
+  /// and a slow move along `toward_W` without its part into the obstacle (plus away from it
+  /// when `inside` the required clearance) passes the guard and keeps the clearance.
+  bool slide(const VehicleState& state, const SignedDistanceField& map,
+             const Eigen::Vector3d& toward_W, bool inside, const Setpoint& planned,
+             Setpoint* out) const;
 
   Config config_;
   StoppingGuard guard_;
