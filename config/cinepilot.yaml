@@ -16,7 +16,7 @@ mapping:
   truncation_m: 5.0         # [m] signed distance truncation
   prefault: auto            # auto | on | off: commit the grid, distance map and snapshot buffers
                             # at start-up (no page faults in flight, flat RSS; docs/mapping.md)
-  prefault_limit_mib: 512   # [MiB] auto prefaults when they total at most this (1 m: 110.5 MiB)
+  prefault_limit_mib: 512   # [MiB] auto prefaults when they total at most this (1 m: 136.5 MiB)
   lidar_mount:              # T_B_L: LiDAR in the body frame (FLU)
     xyz: [0.0, 0.0, -0.15]  # [m]
     rpy_deg: [0.0, 0.0, 0.0]  # roll, pitch, yaw [deg]; R = Rz(yaw) Ry(pitch) Rx(roll)

@@ -395,7 +395,8 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
               {"distance_budget_voxels", config.mapping.distance_budget.max_voxels},
               {"prefaulted", o.mapping.prefaulted},
               {"prefaulted_mib", double(o.mapping.prefaulted_bytes) / (1024.0 * 1024.0)},
-              {"snapshot_buffers", o.mapping.snapshot_buffers}};
+              {"snapshot_buffers", o.mapping.snapshot_buffers},
+              {"snapshot_publish_skipped", o.mapping.publish_skipped}};
   j["tracked_fraction"] =
       r.frames.empty() ? 0.0 : static_cast<double>(tracked) / static_cast<double>(r.frames.size());
   j["tracking"] = trackingJson(r.frames, o.evaluation ? &*o.evaluation : nullptr,

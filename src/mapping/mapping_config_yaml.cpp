@@ -71,8 +71,8 @@ const config::Fields<MappingConfig>& mappingConfigFields() {
         .number(
             "prefault_limit_mib", [](M& c) -> double& { return c.prefault_limit_mib; }, "MiB",
             closed(0, 1e6),
-            "largest total that prefault: auto commits (default grid: 110.5 MiB at 1 m, "
-            "823.6 MiB at 0.5 m)")
+            "largest total that prefault: auto commits (default grid: 136.5 MiB at 1 m, "
+            "1017.4 MiB at 0.5 m)")
         .section("lidar_mount", "the LiDAR's pose on the body, T_B_L")
         .vector(
             "lidar_mount.xyz", [](M& c) -> Eigen::Vector3d& { return c.lidar_xyz_m; }, 3, "m",

@@ -52,6 +52,38 @@ double peakRssMb() {
 
 namespace {
 
+// Allocates and commits the run's per-message records for the planned duration (10 % margin)
+// before any thread starts: a vector that grows in flight commits new pages (and copies
+// itself) in the stage threads, and the run's resident memory climbs with the flight. resize
+// writes every element (committing the pages), clear keeps the capacity.
+template <class T>
+std::size_t reserveCommitted(std::vector<T>& v, double count) {
+  const std::size_t n = static_cast<std::size_t>(std::ceil(count));
+  if (n <= v.capacity()) return 0;
+  v.resize(n);
+  v.clear();
+  return n * sizeof(T);
+}
+
+void reserveRecords(const ExecutorConfig& cfg, RunResult& result) {
+  if (!std::isfinite(cfg.duration_s) || cfg.duration_s <= 0) return;
+  const double margin = 1.1;
+  const double scans = margin * cfg.duration_s / cfg.lidar_period_s + 16;
+  const double frames = margin * cfg.duration_s / cfg.camera_period_s + 16;
+  const double plans = margin * cfg.duration_s * cfg.planner_rate_hz + 16;
+  const double bytes = scans * sizeof(ScanRecord) + frames * sizeof(FrameRecord) +
+                       plans * sizeof(PlanRecord);
+  if (!(bytes <= cfg.reserve_records_max_mib * 1024.0 * 1024.0)) {
+    log::info("executor: the records of a {:.0f} s run ({:.1f} MiB) grow as they arrive "
+              "(above reserve_records_max_mib = {})",
+              cfg.duration_s, bytes / (1024.0 * 1024.0), cfg.reserve_records_max_mib);
+    return;
+  }
+  reserveCommitted(result.scans, scans);
+  reserveCommitted(result.frames, frames);
+  reserveCommitted(result.plans, plans);
+}
+
 // Thread names show in top -H, /proc/<pid>/task/*/comm and debuggers (15 characters at most).
 void nameThisThread(const char* name) { pthread_setname_np(pthread_self(), name); }
 
@@ -183,6 +215,7 @@ RunResult Executor::run(PipelineParts& parts) {
   const ExecutorConfig& cfg = config_;
   RunResult result;
   result.realtime = realtime_;
+  reserveRecords(cfg, result);
   // The supervisor's and the liveness time base, and real-time pipeline time.
   WallClock wall = realtime_ && cfg.clock_origin ? WallClock(*cfg.clock_origin) : WallClock();
   // First driver step: 0, or in real time with a given origin the step now due.

@@ -169,3 +169,51 @@ TEST(Prefault, ConfigKeysAreReadAndChecked) {
   EXPECT_THROW(cm::mappingConfigFromYamlString("mapping: {prefault_limit_mib: -1}"),
                std::invalid_argument);
 }
+
+TEST(Prefault, FixedSnapshotPoolSkipsAPublishRatherThanCopying) {
+  cm::MappingConfig m;
+  m.grid = smallSpec();
+  m.prefault = cm::MappingConfig::Prefault::kOn;
+  cinepilot::runtime::MappingStage::Config sc;
+  sc.publish_period_s = 0.1;
+  cinepilot::runtime::MappingStage stage(m, sc);
+  ASSERT_EQ(stage.counters().snapshot_buffers, sc.prefault_snapshot_buffers);
+  cinepilot::PoseBuffer poses;
+  cinepilot::VehicleState s;
+  for (int i = 0; i <= 400; ++i) {
+    s.timestamp = s.timestamp_sample = 0.01 * i;
+    poses.insert(s);
+  }
+  cinepilot::LidarScan scan;
+  for (int y = -20; y <= 20; ++y) {
+    scan.points_L.emplace_back(6.0f, 0.25f * y, 0.0f);
+    scan.is_hit.push_back(1);
+  }
+  // A reader that never lets go: every buffer ends up held, then publishes are skipped (and
+  // no buffer is added); once one is released, the next scan publishes into it.
+  std::vector<std::shared_ptr<const cinepilot::MapSnapshot>> held;
+  std::size_t published = 0;
+  for (int k = 0; k < 8; ++k) {
+    scan.timestamp = scan.timestamp_sample = 0.5 + 0.1 * k;
+    auto out = stage.step(scan, poses);
+    ASSERT_TRUE(out.record.registered);
+    if (out.snapshot) {
+      ++published;
+      held.push_back(out.snapshot);
+    }
+  }
+  EXPECT_EQ(published, sc.prefault_snapshot_buffers);
+  EXPECT_EQ(stage.counters().publish_skipped, 8 - sc.prefault_snapshot_buffers);
+  EXPECT_EQ(stage.counters().snapshot_buffers, sc.prefault_snapshot_buffers);
+  held.erase(held.begin());
+  scan.timestamp = scan.timestamp_sample = 1.4;
+  const auto out = stage.step(scan, poses);
+  ASSERT_TRUE(out.snapshot);
+  EXPECT_EQ(stage.counters().snapshot_buffers, sc.prefault_snapshot_buffers);
+  // The recycled buffer (the first snapshot's) now holds the live map, wall included.
+  for (const double x : {2.0, 4.0, 5.5, 6.0, 7.0}) {
+    const Eigen::Vector3d p(x, 0.3, -0.15);
+    EXPECT_EQ(out.snapshot->field->distance(p), stage.distanceMap().interpolate(p)) << x;
+  }
+  EXPECT_TRUE(stage.distanceMap().isBorder(*m.grid.voxelAt(Eigen::Vector3d(6.0, 0.3, -0.15))));
+}

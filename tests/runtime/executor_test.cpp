@@ -310,5 +310,31 @@ TEST(RebaseForecast, ResamplesInTimeAndExtrapolates) {
   EXPECT_TRUE(rebaseForecast(ActorForecast{}, 0, 5, 0.1).poses.empty());
 }
 
+// The records of a run with a planned duration are allocated before the run (flat resident
+// memory, docs/testing.md Soak): capacity for the whole duration from the start, so none of
+// the vectors reallocates in flight; a cap of 0 MiB leaves them to grow as before.
+TEST(Executor, RecordsOfAPlannedRunAreAllocatedUpFront) {
+  for (const double cap_mib : {64.0, 0.0}) {
+    Rig rig(20, 30);
+    ExecutorConfig cfg;
+    cfg.duration_s = 3.0;
+    cfg.reserve_records_max_mib = cap_mib;
+    LockStepExecutor ex(cfg);
+    const RunResult r = ex.run(rig.parts);
+    ASSERT_EQ(r.scans.size(), 20u);
+    ASSERT_EQ(r.frames.size(), 30u);
+    const double scans = 1.1 * cfg.duration_s / cfg.lidar_period_s;
+    const double frames = 1.1 * cfg.duration_s / cfg.camera_period_s;
+    const double plans = 1.1 * cfg.duration_s * cfg.planner_rate_hz;
+    if (cap_mib > 0) {
+      EXPECT_GE(double(r.scans.capacity()), scans);
+      EXPECT_GE(double(r.frames.capacity()), frames);
+      EXPECT_GE(double(r.plans.capacity()), plans);
+    } else {
+      EXPECT_LT(double(r.frames.capacity()), frames);  // grown by push_back: 32 for 30
+    }
+  }
+}
+
 }  // namespace
 }  // namespace cinepilot::runtime

@@ -44,8 +44,8 @@ struct MappingConfig {
   };
   Prefault prefault = Prefault::kAuto;
   /// [MiB] `auto` prefaults when the full-volume arrays total at most this. Default 512: the
-  /// default 250 x 250 x 100 grid at 1 m needs 110.5 MiB (grid 6.5 MiB + the live distance map
-  /// and 3 snapshot buffers of 26 MiB), the same volume at 0.5 m 823.6 MiB, which stays lazy
+  /// default 250 x 250 x 100 grid at 1 m needs 136.5 MiB (grid 6.5 MiB + the live distance map
+  /// and 4 snapshot buffers of 26 MiB), the same volume at 0.5 m 1017.4 MiB, which stays lazy
   /// so that its RAM follows the observed space.
   double prefault_limit_mib = 512;
 

@@ -128,6 +128,12 @@ struct ExecutorConfig {
   const std::atomic<bool>* stop_requested = nullptr;
   ProgressFn progress;
   std::size_t keep_trajectories_every = 25;  ///< keep every k-th published plan (pictures)
+  /// [MiB] With a finite `duration_s`, the scan, frame and plan records of the whole run
+  /// (`RunResult`, for the report) are allocated and committed before the run when they
+  /// total at most this (a 30-minute flight: about 6 MiB), so that resident memory does not
+  /// grow with them in flight (docs/testing.md, Soak). 0, or a longer run: they grow as
+  /// messages arrive (about 3 kB per second of flight at the default rates).
+  double reserve_records_max_mib = 64;
   std::vector<Fault> faults;                 ///< injected faults (runtime/faults.hpp)
   /// Real time: the pipeline clock's zero on the steady clock. Give the `SourceOptions::origin`
   /// the live sources were opened with, so that their stamps and the vehicle states share one

@@ -127,6 +127,16 @@ MappingStage::Output MappingStage::step(const LidarScan& scan, const PoseBuffer&
     for (auto& b : pool_) {
       if (b.use_count() == 1) buf = b;
     }
+    if (!buf && counters_.prefaulted) {
+      // Fixed memory: no copy is made in flight. The readers hold every buffer, so they are
+      // busy with recent maps; this scan's changes go out with the next publish.
+      ++counters_.publish_skipped;
+      if (counters_.publish_skipped == 1 || counters_.publish_skipped % 100 == 0) {
+        log::warn("mapping: all {} snapshot buffers are still read; publish skipped ({} so far)",
+                  pool_.size(), counters_.publish_skipped);
+      }
+      return out;
+    }
     if (buf) {
       *buf = distance_map_;
     } else {

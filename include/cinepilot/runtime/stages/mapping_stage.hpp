@@ -40,11 +40,13 @@ class MappingStage {
     bool publish = true;            ///< false when the planner flies on a fixed map
     DistanceUpdate distance_update = DistanceUpdate::kBudgeted;
     mapping::RegistrationConfig registration;  ///< motion-compensation time bins
-    /// Snapshot buffers made (and prefaulted) at start-up when `mapping.prefault` is on. The
-    /// pool holds the newest snapshot plus those the planner and the control tick still
-    /// read; it grows past this only if readers hold more at once (counted in
-    /// Counters::snapshot_buffers; a buffer made in flight is prefaulted then).
-    std::size_t prefault_snapshot_buffers = 3;
+    /// Snapshot buffers made (and prefaulted) at start-up when `mapping.prefault` is on; the
+    /// pool is then fixed at this size. It holds the newest snapshot plus those that queued
+    /// and running planner and control ticks still read: 3 sufficed at load 2-11, a fourth
+    /// was needed at load 25 (docs/testing.md, Soak). When every buffer is still held, the
+    /// publish is skipped and retried on the next scan (Counters::publish_skipped), rather
+    /// than committing another copy in flight. Without prefault the pool grows on demand.
+    std::size_t prefault_snapshot_buffers = 4;
   };
   struct Output {
     ScanRecord record;
@@ -57,6 +59,7 @@ class MappingStage {
     std::size_t max_backlog_voxels = 0;      ///< largest distance backlog after a scan
     std::uint64_t max_backlog_age_scans = 0; ///< oldest pending change, in scans
     std::size_t snapshot_buffers = 0;        ///< distance-map copies in the snapshot pool
+    std::uint64_t publish_skipped = 0;       ///< publishes skipped: every buffer still held
     bool prefaulted = false;                 ///< `mapping.prefault` was applied at start-up
     std::size_t prefaulted_bytes = 0;        ///< bytes committed by it (start-up and later)
   };
