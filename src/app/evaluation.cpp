@@ -17,7 +17,15 @@ namespace cinepilot::app {
 
 SimEvaluator::SimEvaluator(sim::SimulatedWorld& world, const ShotSpec& shot, double drone_radius_m,
                            std::shared_ptr<const MapSnapshot> fixed_map)
-    : world_(world), shot_(shot), drone_radius_m_(drone_radius_m), fixed_map_(std::move(fixed_map)) {}
+    : world_(world), shot_(shot), drone_radius_m_(drone_radius_m), fixed_map_(std::move(fixed_map)) {
+  // The truth samples (every 0.1 s) of the planned flight are allocated and committed now, so
+  // they do not grow the run's resident memory in flight (docs/testing.md, Soak).
+  const double samples = 1.1 * world_.scenario().duration_s / 0.1 + 16;
+  if (std::isfinite(samples) && samples * sizeof(TruthSample) <= 64.0 * 1024 * 1024) {
+    eval_.truth.resize(static_cast<std::size_t>(samples));
+    eval_.truth.clear();
+  }
+}
 
 void SimEvaluator::onStep(double t_s, const VehicleState& state,
                           const std::shared_ptr<const MapSnapshot>& map) {

@@ -153,6 +153,14 @@ SimulatedWorld::SimulatedWorld(const Scenario& scenario, const Options& options)
   vehicle_.setSetpoint(hold);
   const int settle_steps = static_cast<int>(std::lround(options.settle_s / 0.01));
   for (int i = 0; i < settle_steps; ++i) vehicle_.step(0.01);
+  // The per-frame truth of the whole flight is allocated and committed now (resize writes it,
+  // clear keeps the capacity), so the log does not grow the run's resident memory in flight
+  // (docs/testing.md, Soak). Flights whose log would pass 64 MiB (about 13 h) grow it instead.
+  const double frames = 1.1 * scenario.duration_s * scenario.sensors.camera.rate_hz + 16;
+  if (std::isfinite(frames) && frames * sizeof(FrameTruth) <= 64.0 * 1024 * 1024) {
+    truth_log_.resize(static_cast<std::size_t>(frames));
+    truth_log_.clear();
+  }
   flight_ = std::make_unique<SimFlightInterface>(vehicle_);
   lidar_source_ = std::make_unique<LidarSource>(*this);
   camera_source_ = std::make_unique<CameraSource>(*this);
