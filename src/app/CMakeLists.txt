@@ -5,7 +5,7 @@ find_package(CLI11 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 find_package(nlohmann_json REQUIRED)
 cinepilot_add_library(app
-  SOURCES app.cpp evaluation.cpp report.cpp real_sources.cpp config_print.cpp
+  SOURCES app.cpp evaluation.cpp report.cpp real_sources.cpp config_print.cpp run_options.cpp
   DEPS cinepilot::runtime cinepilot::sim cinepilot::drivers cinepilot::record
   PRIVATE_DEPS ${OpenCV_LIBS} nlohmann_json::nlohmann_json)
 target_include_directories(cinepilot_app PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

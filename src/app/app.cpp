@@ -100,40 +100,50 @@ void checkMapPublishedWithin(const runtime::RuntimeConfig& rt, double duration_s
       " s), else no map is published");
 }
 
+// One line for a message from a library (rosbag, OpenCV): newlines become spaces.
+std::string oneLine(std::string s) {
+  for (char& c : s)
+    if (c == '\n' || c == '\r') c = ' ';
+  while (!s.empty() && s.back() == ' ') s.pop_back();
+  return s;
+}
+
+// Whether the run will use the detector network whatever else it finds: --detector dnn, or
+// auto on real sensors. (auto on a replay depends on the bag's truth topic.)
+bool dnnCertain(const RunOptions& options) {
+  return options.detector == "dnn" ||
+         (options.detector == "auto" && !options.simulated() && options.replay_path.empty());
+}
+
+// The detector network, built before any other part: a missing or broken model file is a bad
+// input (exit 2), found before the world is built or a sensor opened.
+std::shared_ptr<vision::Detector> makeNetworkDetector(const runtime::AppConfig& config) {
+  const vision::DetectorConfig& dc = config.vision.detector;
+  if (dc.type != "hog" && !dc.allow_hog_fallback) {
+    const bool centernet = dc.type == "centernet";
+    const std::string& path = centernet ? dc.centernet.model_path : dc.dnn.model_path;
+    const std::string key =
+        centernet ? "vision.detector.centernet.model_path" : "vision.detector.model_path";
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) {
+      bad("--detector dnn: " + key + " = " + path +
+          ": no such model file (bash tools/models/fetch_models.sh fetches it)");
+    }
+  }
+  std::string error;
+  std::unique_ptr<vision::Detector> d = vision::makeDetector(dc, &error);
+  if (!d) bad("--detector dnn: " + oneLine(error));
+  if (!error.empty()) log::warn("detector: {}", oneLine(error));
+  return d;
+}
+
 }  // namespace
 
 void RunOptions::validate() const {
-  auto finiteIn = [](const char* flag, double v, double lo, double hi) {
-    if (!std::isfinite(v) || v < lo || v > hi) {
-      bad(std::string(flag) + " must be a finite number in [" + std::to_string(lo) + ", " +
-          std::to_string(hi) + "], got " + std::to_string(v));
-    }
-  };
-  if (shot_type) ShotSpec::preset(*shot_type);  // throws, listing the valid names
-  if (shot_distance_m) {
-    finiteIn("--shot-distance", *shot_distance_m, 0.5, 100);
-  }
-  if (shot_tilt_rad) finiteIn("--shot-tilt-deg (in rad)", *shot_tilt_rad, -M_PI / 2, M_PI / 2);
-  if (duration_s) finiteIn("--duration", *duration_s, 1e-3, 86400);
-  finiteIn("--actor-noise", actor_noise_m, 0, 50);
-  finiteIn("--camera-fps", camera_fps, 1e-3, 1000);
-  if (frames_every < 1 || frames_every > 100000) bad("--save-frames-every must be in [1, 100000]");
-  if (detector != "auto" && detector != "sim" && detector != "dnn") {
-    bad("--detector must be auto, sim or dnn, got '" + detector + "'");
-  }
+  // Every flag's own range, choices and rule (the same list the parser reads through).
+  if (auto e = config::validate(runOptionFields().list(), this, "")) bad(*e);
   const bool lidar_sim = lidar == "sim";
   const bool camera_sim = camera == "sim";
-  if (!lidar_sim && !startsWith(lidar, "vlp16:")) {
-    bad("--lidar must be sim or vlp16:udp://ADDR[:PORT] | vlp16:pcap://PATH | vlp16:raw://PATH, got '" +
-        lidar + "'");
-  }
-  if (!camera_sim && !startsWith(camera, "v4l2:") && !startsWith(camera, "gst:") &&
-      !startsWith(camera, "file:")) {
-    bad("--camera must be sim or v4l2:/dev/videoN | gst:PIPELINE | file:PATH, got '" + camera + "'");
-  }
-  if (flight != "sim" && flight != "dji" && !startsWith(flight, "fixed:")) {
-    bad("--flight must be sim, dji or fixed:X,Y,Z,YAW_DEG, got '" + flight + "'");
-  }
   if (startsWith(flight, "fixed:")) control::FixedPoseFlight::fromSpec(flight.substr(6));  // throws
   if (!replay_path.empty()) {
     if (!lidar_sim || !camera_sim || flight != "sim") {
@@ -164,15 +174,13 @@ void RunOptions::validate() const {
   if (actor_noise_m > 0 && !ground_truth_actor) {
     bad("--actor-noise applies to the ground-truth actor only: add --ground-truth-actor");
   }
-  if (out_dir.empty()) bad("--out must not be empty");
   if (record_lossless && record_path.empty()) bad("--record-lossless needs --record PATH.bag");
-  if (record_images != "auto" && record_images != "raw" && record_images != "png" && record_images != "jpeg")
-    bad("--record-images must be auto, raw, png or jpeg, got '" + record_images + "'");
   if (record_images != "auto" && record_path.empty()) bad("--record-images needs --record PATH.bag");
   if (record_lossless && record_images != "auto" && record_images != "png")
     bad("--record-lossless (png) contradicts --record-images " + record_images);
+  if (frames_every != 1 && frames_dir.empty()) bad("--save-frames-every needs --save-frames DIR");
   for (const std::string& f : faults) {
-    const runtime::Fault fault = runtime::parseFault(f);  // throws with the reason
+    const runtime::Fault fault = runtime::parseFault(f);  // checked above; the type matters here
     if (fault.type == runtime::FaultType::kActorHidden && !simulated()) {
       bad("--fault " + f + ": actor_hidden needs the simulator (--flight sim)");
     }
@@ -211,6 +219,8 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
     if (ec) bad("--save-frames: cannot create '" + options.frames_dir + "': " + ec.message());
   }
   prepareOutputDir(options.out_dir);
+  std::shared_ptr<vision::Detector> network;
+  if (!options.ground_truth_actor && dnnCertain(options)) network = makeNetworkDetector(config);
   const runtime::RuntimeConfig& rt = config.runtime;
   // Lock-step runs must not depend on OpenCV's thread pool: how it splits work (and breaks
   // ties) can vary with load, and one CI run saw a vision estimate differ between two
@@ -286,13 +296,24 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
                                              : sim::loadScenario(options.scenario_path);
     record::ReplayConfig rcfg;
     if (!config.replay_yaml.empty()) rcfg = record::replayConfigFromYaml(config.replay_yaml, rcfg);
-    p.replay = std::make_unique<record::BagReplay>(options.replay_path, rcfg);
+    // A bag that cannot be opened or read (missing, not a bag, truncated, damaged) is a bad
+    // input: exit 2 with the reason, before any work.
+    try {
+      p.replay = std::make_unique<record::BagReplay>(options.replay_path, rcfg);
+      p.lidar_owned = p.replay->scanSource(sopt);
+      p.camera_owned = p.replay->frameSource(sopt);
+    } catch (const std::exception& e) {
+      bad("--replay " + options.replay_path + ": " + oneLine(e.what()));
+    }
     for (const std::string& w : p.replay->warnings()) log::warn("replay: {}", w);
-    p.lidar_owned = p.replay->scanSource(sopt);
-    p.camera_owned = p.replay->frameSource(sopt);
     p.lidar = p.lidar_owned.get();
     p.camera = p.camera_owned.get();
-    std::unique_ptr<record::ReplayFlight> rf = p.replay->flight();
+    std::unique_ptr<record::ReplayFlight> rf;
+    try {
+      rf = p.replay->flight();
+    } catch (const std::exception& e) {
+      bad("--replay " + options.replay_path + ": " + oneLine(e.what()));
+    }
     p.replay_hooks = std::make_unique<ReplayHooks>(*rf);
     p.flight_owned = std::move(rf);
     p.flight = p.flight_owned.get();
@@ -375,10 +396,7 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
                                                        scenario.world.seed + 23,
                                                        sim::cocoClassId(scenario.actor.kind));
     } else {
-      std::string error;
-      std::unique_ptr<vision::Detector> d = vision::makeDetector(config.vision.detector, &error);
-      if (!d) throw std::runtime_error("--detector dnn: " + error);
-      if (!error.empty()) log::warn("detector: {}", error);
+      std::shared_ptr<vision::Detector> d = network ? network : makeNetworkDetector(config);
       if (ctx.simulated && p.world && !p.world->cameraSimulator().rendersPhotos(scenario.actor.kind)) {
         log::warn("--detector dnn will not work well: the simulator draws its procedural actor ({}), which the "
                   "network recognises in few frames; run `bash tools/setup.sh` for the photo cut-outs",

@@ -7,6 +7,7 @@
 #include "cinepilot/control/dji_vehicle.hpp"
 #include "cinepilot/drivers/camera_calibration.hpp"
 #include "cinepilot/planning/planner_config_yaml.hpp"
+#include "cinepilot/app/run_options.hpp"
 #include "cinepilot/record/bag_replay.hpp"
 
 namespace cinepilot::app {
@@ -144,6 +145,26 @@ std::string configReferenceMarkdown() {
         "10000] (default 0) |\n"
         "| `sphere` | `center: [x, y, z]`, `radius` |\n"
         "| `wire` | `from: [x, y, z]`, `to: [x, y, z]` (distinct), `radius` |\n";
+  const RunOptions flags;
+  os << "\n## Command-line flags\n\n"
+        "Read through the same kind of field list (`app::runOptionFields()`, "
+        "src/app/run_options.cpp), which\n"
+        "also writes `cinepilot --help`. A number must be the whole value in decimal notation "
+        "(`20`, `2.5e1`;\n"
+        "`nan`, `inf`, `0x14`, `20s`, `1e999` and an empty value are refused); a flag that takes "
+        "one value\n"
+        "may be given once. A bad value, a bad combination (e.g. `--actor-noise` without\n"
+        "`--ground-truth-actor`, `--replay` with `--lidar`) or an input that cannot produce a "
+        "useful run\n"
+        "(the drone or the actor's path outside `mapping.grid`, a map published less often than "
+        "the run\n"
+        "lasts, a missing `--detector dnn` model, a bag `--replay` cannot open) ends `cinepilot` "
+        "before any\n"
+        "work with exit code 2 and one line, e.g.\n"
+        "`cinepilot: error: --duration = nan: must be a finite number in [0.001, 86400]`.\n\n"
+     << config::printMarkdown(runOptionFields().list(), &flags, "") << "\n"
+     << "`--print-config` and `--print-config-markdown` print and exit; `--help` lists the "
+        "flags.\n";
   return os.str();
 }
 

@@ -5,7 +5,10 @@
 #include <csignal>
 #include <cstdio>
 #include <exception>
+#include <map>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -37,78 +40,53 @@ int main(int argc, char** argv) {
   installSignalHandlers();
   using namespace cinepilot;
   app::RunOptions opt;
-  std::string config_path, log_level = "info";
-  std::optional<double> tilt_deg;
 
   CLI::App cli{
       "cinepilot: autonomous aerial cinematography. With no arguments it films the built-in "
       "default scenario in simulation (lock-step) and writes report.json, topdown.png and "
       "timeline.png to ./cinepilot-out/. With real sensors: --lidar vlp16:... --camera ... "
-      "--flight fixed:...|dji --realtime (docs/deploy.md)."};
-  cli.add_option("--scenario", opt.scenario_path, "scenario YAML (simulation; default: built-in default.yaml)")
-      ->check(CLI::ExistingFile);
-  cli.add_option("--shot", opt.shot_type, "shot type: " + ShotSpec::presetNames());
-  cli.add_option("--shot-distance", opt.shot_distance_m, "shot distance rho [m], 0.5..100");
-  cli.add_option("--shot-tilt-deg", tilt_deg, "shot elevation above the horizon [deg], -90..90");
-  cli.add_option("--duration", opt.duration_s,
-                 "duration [s] (default: the scenario's; real sources: until stopped or the files end)");
-  cli.add_option("--out", opt.out_dir, "output directory")->capture_default_str();
-  cli.add_flag("--realtime", opt.realtime, "run at wall-clock speed instead of lock-step");
-  cli.add_flag("--ground-truth-map", opt.ground_truth_map, "plan on the exact world field (simulation)");
-  cli.add_flag("--ground-truth-actor", opt.ground_truth_actor, "use true actor poses (simulation)");
-  cli.add_flag("--hover", opt.hover,
-               "never plan: the vehicle holds its start while the vision chain tracks the actor");
-  cli.add_option("--actor-noise", opt.actor_noise_m,
-                 "uniform noise amplitude added to ground-truth actor measurements [m], 0..50");
-  cli.add_option("--detector", opt.detector,
-                 "auto | sim | dnn (auto: the simulator's detector in simulation, the network otherwise)")
-      ->capture_default_str();
-  cli.add_option("--lidar", opt.lidar,
-                 "LiDAR source: sim | vlp16:udp://ADDR[:PORT] (live, default port 2368) | "
-                 "vlp16:pcap://PATH (capture, replayed at its own timestamps) | vlp16:raw://PATH")
-      ->capture_default_str();
-  cli.add_option("--camera", opt.camera,
-                 "camera source: sim | v4l2:/dev/videoN | gst:PIPELINE | file:PATH (video or "
-                 "image pattern like img/%06d.jpg)")
-      ->capture_default_str();
-  cli.add_option("--camera-fps", opt.camera_fps, "frame rate of image sequences [Hz]")
-      ->capture_default_str();
-  cli.add_option("--flight", opt.flight,
-                 "vehicle: sim | dji (DJI Onboard-SDK, needs an SDK build) | fixed:X,Y,Z,YAW_DEG "
-                 "(a sensor head held still: reports the pose, logs commands, moves nothing)")
-      ->capture_default_str();
-  cli.add_option("--record", opt.record_path,
-                 "record the flight as a ROS 1 bag (inputs, outputs, TF; truth in simulation; "
-                 "docs/recording.md)");
-  cli.add_option("--record-images", opt.record_images,
-                 "camera frames in the recording: auto (raw in lock-step: a replay reproduces the "
-                 "run bit for bit; jpeg in real time) | raw | png | jpeg (lossy, 20x smaller)")
-      ->capture_default_str();
-  cli.add_flag("--record-lossless", opt.record_lossless, "the same as --record-images png");
-  cli.add_option("--replay", opt.replay_path,
-                 "replay a bag as the LiDAR, camera and vehicle (config section replay: maps "
-                 "other topic names and types)")
-      ->check(CLI::ExistingFile);
-  cli.add_option("--fault", opt.faults,
-                 "inject a fault (repeatable): TYPE@AT[+DURATION] with TYPE lidar_stall | "
-                 "camera_stall | telemetry_stall | planner_stall | actor_hidden | "
-                 "packet_loss:FRACTION | stage_throw:STAGE (docs/architecture.md)");
-  cli.add_option("--config", config_path, "cinepilot YAML config (see config/cinepilot.yaml)")
-      ->check(CLI::ExistingFile);
-  cli.add_option("--log-level", log_level, "trace|debug|info|warn|error|off")->capture_default_str();
-  cli.add_flag("--no-pictures", [&](std::int64_t) { opt.write_pictures = false; },
-               "write report.json only");
-  cli.add_flag("--quiet", opt.quiet, "no progress lines");
-  cli.add_option("--save-frames", opt.frames_dir,
-                 "save annotated camera frames (true box green, tracked box orange) here");
-  cli.add_option("--save-frames-every", opt.frames_every, "save every k-th camera frame")
-      ->capture_default_str();
+      "--flight fixed:...|dji --realtime (docs/deploy.md). Every flag's range: docs/config.md."};
+  // Every flag comes from the one field list (app::runOptionFields()): CLI11 only splits the
+  // command line; each value is then read through the field (strict number syntax, range,
+  // choices, its own rule), as a config key is. A scalar flag given twice is refused by CLI11.
+  const std::vector<config::FieldInfo>& fields = app::runOptionFields().list();
+  const app::RunOptions defaults;
+  std::map<std::string, std::string> scalar_text;
+  std::map<std::string, std::vector<std::string>> list_text;
+  std::vector<std::pair<const config::FieldInfo*, CLI::Option*>> valued;
+  for (const config::FieldInfo& f : fields) {
+    std::string help = f.doc;
+    if (f.kind != config::Kind::kBool) {
+      help += ". " + (f.unit.empty() ? std::string() : "[" + f.unit + "] ") + f.rule() + "; default: ";
+      if (f.present && !f.present(&defaults)) {
+        help += f.unset_text;
+      } else {
+        const config::Value v = f.get(&defaults);
+        const std::string text = config::formatValue(v);
+        help += text.empty() || text == "[]" ? "none" : text;
+      }
+    }
+    if (f.kind == config::Kind::kBool) {
+      // A switch takes no value: `--realtime=maybe` is refused by CLI11, naming the flag.
+      cli.add_flag_function(
+             f.key, [&opt, &f](std::int64_t) { f.set(&opt, true); }, help)
+          ->disable_flag_override();
+    } else if (f.kind == config::Kind::kStringList) {
+      valued.emplace_back(&f, cli.add_option(f.key, list_text[f.key], help)->type_name("TEXT"));
+    } else {
+      const char* type = f.kind == config::Kind::kReal  ? "NUMBER"
+                         : f.kind == config::Kind::kInt ? "INT"
+                                                        : "TEXT";
+      valued.emplace_back(&f, cli.add_option(f.key, scalar_text[f.key], help)->type_name(type));
+    }
+  }
   bool print_config = false, print_config_markdown = false;
   cli.add_flag("--print-config", print_config,
                "print the effective configuration (--config, --scenario) with units and ranges, "
                "then exit");
   cli.add_flag("--print-config-markdown", print_config_markdown,
-               "print the reference of every config and scenario key (docs/config.md), then exit");
+               "print the reference of every config and scenario key and every flag "
+               "(docs/config.md), then exit");
 
   try {
     cli.parse(argc, argv);
@@ -119,17 +97,33 @@ int main(int argc, char** argv) {
   } catch (const CLI::Error& e) {
     std::fprintf(stderr, "cinepilot: error: %s (see --help)\n", e.what());
     return 2;
-  }
-  if (!log::setLevel(log_level)) {
-    std::fprintf(stderr, "cinepilot: error: --log-level: unknown level '%s'\n", log_level.c_str());
+  } catch (const std::exception& e) {
+    // CLI11's own value conversions may throw a standard exception.
+    std::fprintf(stderr, "cinepilot: error: bad command line: %s (see --help)\n", e.what());
     return 2;
   }
-  if (tilt_deg) opt.shot_tilt_rad = *tilt_deg * M_PI / 180.0;
+  try {
+    for (const auto& [f, option] : valued) {
+      if (option->count() == 0) continue;
+      if (f->kind == config::Kind::kStringList) {
+        for (const std::string& text : list_text[f->key]) config::setFromText(*f, text, &opt);
+      } else {
+        config::setFromText(*f, scalar_text[f->key], &opt);
+      }
+    }
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "cinepilot: error: %s\n", e.what());
+    return 2;
+  }
+  if (!log::setLevel(opt.log_level)) {
+    std::fprintf(stderr, "cinepilot: error: --log-level: unknown level '%s'\n", opt.log_level.c_str());
+    return 2;
+  }
   opt.stop_requested = &g_stop_requested;
 
   try {
     runtime::AppConfig config;
-    if (!config_path.empty()) config = runtime::loadAppConfig(config_path);
+    if (!opt.config_path.empty()) config = runtime::loadAppConfig(opt.config_path);
     if (print_config_markdown) {
       std::fputs(app::configReferenceMarkdown().c_str(), stdout);
       return 0;

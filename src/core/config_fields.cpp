@@ -2,10 +2,17 @@
 // yaml-cpp is linked PRIVATE to core: no public header includes it.
 #include "cinepilot/core/config_fields.hpp"
 
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <set>
 #include <sstream>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <yaml-cpp/yaml.h>
 
@@ -91,8 +98,18 @@ struct Problem {
   long element = -1;
 };
 
-// Checks a value against a field's kind, range, size and choices.
+std::optional<Problem> checkShape(const FieldInfo& f, const Value& v);
+
+// Checks a value against a field's kind, range, size and choices, then its own rule.
 std::optional<Problem> checkValue(const FieldInfo& f, const Value& v) {
+  if (auto p = checkShape(f, v)) return p;
+  if (f.check) {
+    if (auto rule = f.check(v)) return Problem{*rule};
+  }
+  return std::nullopt;
+}
+
+std::optional<Problem> checkShape(const FieldInfo& f, const Value& v) {
   switch (f.kind) {
     case Kind::kReal:
     case Kind::kInt: {
@@ -316,6 +333,7 @@ const char* kindName(Kind kind) {
 }
 
 std::string FieldInfo::rule() const {
+  if (!check_doc.empty()) return check_doc;
   const auto in = [](const Range& r) {
     const std::string t = r.text();
     return t == "any finite number" ? std::string()
@@ -386,6 +404,7 @@ std::optional<std::string> validate(const std::vector<FieldInfo>& fields, const 
                                     const std::string& path) {
   for (const FieldInfo& f : fields) {
     if (!f.get || !f.alias_of.empty()) continue;
+    if (f.present && !f.present(object)) continue;
     const Value v = f.get(object);
     if (const auto p = checkValue(f, v)) {
       std::string key = fullKey(path, f.key), value = formatValue(v);
@@ -428,6 +447,9 @@ std::string printYaml(const std::vector<FieldInfo>& fields, const void* object,
       open.push_back(parts.back());
     } else if (f.kind == Kind::kExternal) {
       os << indent << "# " << parts.back() << ": " << f.doc << "\n";
+    } else if (f.present && !f.present(object)) {
+      os << indent << "# " << parts.back() << ": " << f.unset_text << "  # " << unitText(f)
+         << f.rule() << "\n";
     } else {
       os << indent << parts.back() << ": " << yamlValue(f, f.get(object)) << "  # " << unitText(f)
          << f.rule() << "\n";
@@ -456,13 +478,137 @@ std::string printMarkdown(const std::vector<FieldInfo>& fields, const void* obje
     }
     std::string value = formatValue(f.get(object));
     if (f.kind == Kind::kString) value = value.empty() ? "\"\"" : value;
+    if (f.present && !f.present(object)) value = f.unset_text;
     const std::string doc =
         f.alias_of.empty() ? f.doc
                            : f.doc + " (another spelling of `" + fullKey(path, f.alias_of) + "`)";
-    os << "| " << key << " | `" << cell(value) << "` | " << f.unit << " | " << cell(f.rule())
+    const bool plain = f.present && !f.present(object);
+    os << "| " << key << " | " << (plain ? "" : "`") << cell(value) << (plain ? "" : "`") << " | "
+       << f.unit << " | " << cell(f.rule())
        << " | " << cell(doc) << " |\n";
   }
   return os.str();
+}
+
+namespace {
+
+// A command-line value as it may appear in a one-line message: control characters as '?',
+// at most 48 characters.
+std::string shownText(const std::string& text) {
+  std::string s = text;
+  for (char& c : s)
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) c = '?';
+  if (s.size() > 48) s = s.substr(0, 45) + "...";
+  return s.empty() ? "\"\"" : s;
+}
+
+// A decimal number that is the whole text, finite and representable: strtod alone would also
+// take hex (0x10), "nan", "inf", leading blanks, and round 1e-400 to 0 or 1e999 to inf.
+std::optional<double> strictNumber(const std::string& text) {
+  if (text.empty() || text.size() > 64) return std::nullopt;
+  for (char c : text)
+    if (!((c >= '0' && c <= '9') || c == '.' || c == '-' || c == '+' || c == 'e' || c == 'E'))
+      return std::nullopt;
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (end != text.c_str() + text.size() || errno == ERANGE || !std::isfinite(v))
+    return std::nullopt;
+  return v;
+}
+
+}  // namespace
+
+void setFromText(const FieldInfo& f, const std::string& text, void* object) {
+  const auto fail = [&](const std::string& rule) { failValue(f.key, shownText(text), rule); };
+  Value v;
+  switch (f.kind) {
+    case Kind::kReal:
+    case Kind::kInt: {
+      const auto x = strictNumber(text);
+      if (!x) fail(f.rule());
+      v = *x;
+      break;
+    }
+    case Kind::kBool:
+      if (text != "true" && text != "false") fail(f.rule());
+      v = text == "true";
+      break;
+    case Kind::kString:
+    case Kind::kChoice:
+      v = text;
+      break;
+    case Kind::kRealList:
+    case Kind::kIntList: {
+      std::vector<double> xs;
+      std::stringstream ss(text);
+      for (std::string item; std::getline(ss, item, ',');) {
+        const auto x = strictNumber(item);
+        if (!x) fail(f.rule());
+        xs.push_back(*x);
+      }
+      v = xs;
+      break;
+    }
+    case Kind::kStringList: {
+      std::vector<std::string> xs =
+          f.get ? std::get<std::vector<std::string>>(f.get(object)) : std::vector<std::string>{};
+      xs.push_back(text);
+      v = xs;
+      break;
+    }
+    case Kind::kSection:
+    case Kind::kExternal:
+      fail("a value of a settable key");
+  }
+  if (const auto p = checkValue(f, v)) fail(p->rule);
+  try {
+    f.set(object, v);
+  } catch (const std::invalid_argument& e) {
+    fail(e.what());
+  }
+}
+
+const FieldInfo* findField(const std::vector<FieldInfo>& fields, const std::string& key) {
+  for (const FieldInfo& f : fields)
+    if (f.key == key) return &f;
+  return nullptr;
+}
+
+std::string readTextFile(const std::string& path, const std::string& what, std::size_t max_bytes) {
+  const auto fail = [&](const std::string& reason) {
+    throw std::invalid_argument(path + ": cannot read the " + what + ": " + reason);
+  };
+  if (path.empty()) throw std::invalid_argument("the " + what + " path is empty");
+  // stat before open: opening a FIFO for reading would wait for a writer.
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) fail(std::strerror(errno));
+  if (S_ISDIR(st.st_mode)) fail("it is a directory");
+  if (!S_ISREG(st.st_mode)) fail("not a regular file (a device, pipe or socket)");
+  if (static_cast<std::uint64_t>(st.st_size) > max_bytes)
+    fail("larger than " + std::to_string(max_bytes >> 20) + " MiB");
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
+  if (fd < 0) fail(std::strerror(errno));
+  std::string text;
+  char buf[65536];
+  for (;;) {
+    const ssize_t n = ::read(fd, buf, sizeof buf);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) {
+      const int err = errno;
+      ::close(fd);
+      fail(std::strerror(err));
+    }
+    if (n == 0) break;
+    text.append(buf, static_cast<std::size_t>(n));
+    if (text.size() > max_bytes) {  // a file that grows, or /proc's size 0
+      ::close(fd);
+      fail("larger than " + std::to_string(max_bytes >> 20) + " MiB");
+    }
+  }
+  ::close(fd);
+  if (text.find('\0') != std::string::npos) fail("binary data (NUL bytes), not a YAML text file");
+  return text;
 }
 
 }  // namespace cinepilot::config

@@ -196,11 +196,14 @@ AppConfig parseAppConfig(const std::string& yaml_text) {
   if (!doc.IsMap()) throw std::invalid_argument("config: the top level must be a map of sections");
   static const std::set<std::string> kSections{"mapping", "planner", "vision", "control",
                                                "runtime", "camera",  "dji",    "replay"};
+  std::set<std::string> seen;
   for (const auto& kv : doc) {
     // A key that is not a scalar (a list or map used as a key) cannot name a section.
     if (!kv.first.IsScalar())
       throw std::invalid_argument("config: a section name must be a plain word");
     const std::string k = kv.first.as<std::string>();
+    // yaml-cpp keeps both entries of a repeated key and doc[k] would read only the first.
+    if (!seen.insert(k).second) throw std::invalid_argument(k + ": section given twice");
     if (!kSections.count(k))
       throw std::invalid_argument(
           k +
@@ -238,12 +241,25 @@ AppConfig parseAppConfig(const std::string& yaml_text) {
 }
 
 AppConfig loadAppConfig(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::invalid_argument(path + ": cannot open config file");
-  std::stringstream ss;
-  ss << in.rdbuf();
+  // Refuses a directory, a device (/dev/zero would never end), an unreadable or oversized file
+  // and binary data before parsing.
+  const std::string text = config::readTextFile(path, "config file");
+  // A file with no setting at all is a mistake (the wrong file, a failed copy), not a request
+  // for the defaults: run without --config for those.
+  {
+    std::istringstream lines(text);
+    bool any = false;
+    for (std::string line; !any && std::getline(lines, line);) {
+      const std::size_t b = line.find_first_not_of(" \t\r");
+      any = b != std::string::npos && line[b] != '#' && line.compare(b, 3, "---") != 0 &&
+            line.compare(b, 3, "...") != 0;
+    }
+    if (!any)
+      throw std::invalid_argument(path + ": the config file is empty (no section); run without "
+                                         "--config for the defaults");
+  }
   try {
-    AppConfig cfg = parseAppConfig(ss.str());
+    AppConfig cfg = parseAppConfig(text);
     cfg.source = path;
     return cfg;
   } catch (const std::invalid_argument& e) {

@@ -416,12 +416,10 @@ Scenario parseScenario(const std::string& yaml_text) {
 }
 
 Scenario loadScenario(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw std::invalid_argument(path + ": cannot open scenario file");
-  std::stringstream buf;
-  buf << in.rdbuf();
+  // Refuses a directory, a device, an unreadable or oversized file and binary data first.
+  const std::string text = config::readTextFile(path, "scenario file");
   try {
-    Scenario sc = parseRoot(parseYaml(buf.str()));
+    Scenario sc = parseRoot(parseYaml(text));
     sc.source = path;
     return sc;
   } catch (const std::invalid_argument& e) {

@@ -32,3 +32,10 @@ if(TARGET cinepilot)
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/record_replay_test.sh $<TARGET_FILE:cinepilot> 6)
   set_tests_properties(App.RecordReplayIsExact PROPERTIES TIMEOUT 300 LABELS "app;record")
 endif()
+# Issue 12's bad-input bar on the executable: each of ~260 bad inputs exits 2 with one line.
+if(TARGET cinepilot)
+  cinepilot_add_test(app bad_input_probe LIBS cinepilot::core TIMEOUT 600)
+  target_compile_definitions(app_bad_input_probe_test PRIVATE
+    CINEPILOT_EXE="$<TARGET_FILE:cinepilot>" CINEPILOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(app_bad_input_probe_test cinepilot)
+endif()

@@ -1,13 +1,18 @@
 #pragma once
 /// @file
 /// The command line's choices (`cinepilot --help` lists them; docs/architecture.md explains
-/// the source flags). `validate()` checks every value and every combination before any work
-/// starts, so a bad invocation exits 2 within milliseconds with a one-line reason.
+/// the source flags). Every flag is a field of `runOptionFields()` (the config files' mechanism,
+/// config_fields.hpp): the parser reads each value through it, `validate()` checks the same
+/// ranges on a struct built in code, and --help / docs/config.md print it. `validate()` also
+/// checks every combination before any work starts, so a bad invocation exits 2 within
+/// milliseconds with a one-line reason naming the flag.
 
 #include <atomic>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "cinepilot/core/config_fields.hpp"
 
 namespace cinepilot::app {
 
@@ -45,6 +50,8 @@ struct RunOptions {
   bool quiet = false;                    ///< no progress lines
   std::string frames_dir;                ///< if set, annotated camera frames are saved here
   int frames_every = 1;                  ///< [1, 100000] save every k-th frame
+  std::string config_path;               ///< --config (read by main before the run)
+  std::string log_level = "info";        ///< --log-level (set by main)
   /// Set from the signal handler (SIGTERM, SIGINT, SIGHUP): the run ends at the next step and
   /// the report covers the time flown so far. Borrowed; may be null.
   const std::atomic<bool>* stop_requested = nullptr;
@@ -53,5 +60,9 @@ struct RunOptions {
   /// @throws std::invalid_argument with a one-line reason for any bad value or combination.
   void validate() const;
 };
+
+/// Every flag of the command line as a config field: key = the flag ("--duration"), unit,
+/// range or choices, its own rule (a file that exists, a source spec), documentation.
+const config::Fields<RunOptions>& runOptionFields();
 
 }  // namespace cinepilot::app

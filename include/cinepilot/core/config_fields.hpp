@@ -93,6 +93,17 @@ struct FieldInfo {
   /// Another spelling of the field with this key (e.g. `*_deg` for `*_rad`): read like any
   /// key, documented, but neither printed by printYaml nor validated twice.
   std::string alias_of;
+  /// A rule of the field's own beyond kind, range and choices (a source spec's syntax, an
+  /// existing file): returns what the value must be ("an existing file (no such file)") when it
+  /// breaks the rule. Run by the reader, the text reader and the validator alike.
+  std::function<std::optional<std::string>(const Value&)> check;
+  /// What `check` demands, as the field's whole rule ("an existing readable file"); replaces
+  /// the kind's generic rule in messages and printers.
+  std::string check_doc;
+  /// An optional setting (a std::optional member): false while unset; the validator then
+  /// skips the field and the printers show its `unset_text`.
+  std::function<bool(const void*)> present;
+  std::string unset_text = "unset";
   std::function<Value(const void*)> get;
   std::function<void(void*, const Value&)> set;
 
@@ -125,6 +136,26 @@ std::string printMarkdown(const std::vector<FieldInfo>& fields, const void* obje
 /// brackets.
 std::string formatValue(const Value& value);
 
+/// Sets one field from a text value as written on a command line (`--duration 20`): numbers
+/// must be the whole text in decimal notation (`20`, `2.5e1`; not `0x14`, `20s`, `nan`, `inf`,
+/// `1e999`, ``), booleans `true` / `false`, lists of names one element per call (appended to
+/// the list; the list's rule is checked on the result). Then the field's range, choices and
+/// `check` apply, as in readYaml.
+/// @throws std::invalid_argument "<key> = <text>: must be <rule>" (`key` is the field's key,
+///         e.g. "--duration").
+void setFromText(const FieldInfo& field, const std::string& text, void* object);
+
+/// The field of `fields` with key `key`, or null.
+const FieldInfo* findField(const std::vector<FieldInfo>& fields, const std::string& key);
+
+/// Reads a whole text file for a loader. Refuses (std::invalid_argument, one line starting with
+/// the path) what cannot be a config or scenario file before reading it: a missing path, a
+/// directory, a device or pipe (/dev/zero would never end), a file larger than `max_bytes`, a
+/// read error (EIO, permission), and content with NUL bytes (binary data).
+/// Message: "<path>: cannot read the <what>: <reason>".
+std::string readTextFile(const std::string& path, const std::string& what,
+                         std::size_t max_bytes = 16u << 20);
+
 /// Builds the field list of a struct S. References are obtained through accessors
 /// (`[](S& s) -> double& { return s.grid.resolution; }`) so nested members work.
 template <class S>
@@ -150,6 +181,32 @@ class Fields {
     }
     f.get = [ref, scale](const void* o) -> Value {
       return static_cast<double>(ref(*const_cast<S*>(static_cast<const S*>(o)))) / scale;
+    };
+    f.set = [ref, scale](void* o, const Value& v) {
+      ref(*static_cast<S*>(o)) = static_cast<T>(std::get<double>(v) * scale);
+    };
+    list_.push_back(std::move(f));
+    return *this;
+  }
+
+  /// An optional number (a std::optional<T> member): unset by default, validated only when
+  /// set; `unset_text` is what the printers show for "not given" (e.g. "the scenario's").
+  template <class Ref>
+  Fields& optionalNumber(std::string key, Ref ref, std::string unit, Range range, std::string doc,
+                         std::string unset_text, double scale = 1.0) {
+    using O = std::remove_reference_t<decltype(ref(std::declval<S&>()))>;
+    using T = typename O::value_type;
+    static_assert(std::is_floating_point_v<T>, "optionalNumber(): std::optional<floating point>");
+    FieldInfo f = base(std::move(key), std::move(unit), std::move(doc));
+    f.kind = Kind::kReal;
+    f.range = range;
+    f.unset_text = std::move(unset_text);
+    f.present = [ref](const void* o) {
+      return ref(*const_cast<S*>(static_cast<const S*>(o))).has_value();
+    };
+    f.get = [ref, scale](const void* o) -> Value {
+      const O& v = ref(*const_cast<S*>(static_cast<const S*>(o)));
+      return v ? static_cast<double>(*v) / scale : 0.0;
     };
     f.set = [ref, scale](void* o, const Value& v) {
       ref(*static_cast<S*>(o)) = static_cast<T>(std::get<double>(v) * scale);
@@ -273,6 +330,14 @@ class Fields {
     FieldInfo f = base(std::move(key), "", std::move(doc));
     f.kind = Kind::kExternal;
     list_.push_back(std::move(f));
+    return *this;
+  }
+
+  /// Adds a rule of its own to the field added last (see FieldInfo::check); `doc` describes
+  /// the whole rule ("an existing readable file").
+  Fields& check(std::string doc, std::function<std::optional<std::string>(const Value&)> rule) {
+    list_.back().check_doc = std::move(doc);
+    list_.back().check = std::move(rule);
     return *this;
   }
 
