@@ -127,17 +127,17 @@ TEST(Prefault, MappingStageAppliesTheConfiguredPolicy) {
   const cm::OccupancyGrid g(m.grid);
   const cm::DistanceMap d(m.grid, m.truncation_m);
   MappingStage::Config sc;
-  const std::size_t full = g.voxelStorageBytes() +
-                           (1 + sc.prefault_snapshot_buffers) * d.cellStorageBytes();
+  const std::size_t full =
+      g.voxelStorageBytes() + (1 + sc.prefault_snapshot_buffers) * d.cellStorageBytes();
   struct Case {
     P mode;
     double limit_mib;
     bool expect;
   };
   const double full_mib = double(full) / (1024.0 * 1024.0);
-  for (const Case& c : {Case{P::kAuto, 512, true}, Case{P::kAuto, 0.5 * full_mib, false},
-                        Case{P::kAuto, full_mib, true}, Case{P::kOn, 0, true},
-                        Case{P::kOff, 512, false}}) {
+  for (const Case& c :
+       {Case{P::kAuto, 512, true}, Case{P::kAuto, 0.5 * full_mib, false},
+        Case{P::kAuto, full_mib, true}, Case{P::kOn, 0, true}, Case{P::kOff, 512, false}}) {
     m.prefault = c.mode;
     m.prefault_limit_mib = c.limit_mib;
     const MappingStage stage(m, sc);
