@@ -219,6 +219,15 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
     if (ec) bad("--save-frames: cannot create '" + options.frames_dir + "': " + ec.message());
   }
   prepareOutputDir(options.out_dir);
+  if (!options.record_path.empty()) {
+    // The recorder opens its bag after the world is built; a path it cannot create is found
+    // now. A file that did not exist is removed again.
+    const bool existed = std::filesystem::exists(options.record_path);
+    std::ofstream probe(options.record_path, std::ios::app);
+    if (!probe) bad("--record " + options.record_path + ": cannot create the file");
+    probe.close();
+    if (!existed) std::filesystem::remove(options.record_path);
+  }
   std::shared_ptr<vision::Detector> network;
   if (!options.ground_truth_actor && dnnCertain(options)) network = makeNetworkDetector(config);
   const runtime::RuntimeConfig& rt = config.runtime;

@@ -3,6 +3,8 @@
 #include <optional>
 #include <stdexcept>
 
+#include <opencv2/core/utils/logger.hpp>
+
 #include "cinepilot/control/dji_vehicle.hpp"
 #include "cinepilot/core/log.hpp"
 #include "cinepilot/drivers/camera_calibration.hpp"
@@ -79,7 +81,24 @@ std::unique_ptr<ScanSource> makeLidarSource(const std::string& uri, const runtim
 
 std::unique_ptr<FrameSource> makeCameraSource(const std::string& uri, double fps,
                                               const SourceOptions& options) {
-  return drivers::makeFrameSource(uri, options, fps);
+  // OpenCV logs every backend it tries on a file it cannot open (several lines on stderr);
+  // the one-line reason below says it all.
+  const cv::utils::logging::LogLevel level =
+      cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+  try {
+    std::unique_ptr<FrameSource> source = drivers::makeFrameSource(uri, options, fps);
+    cv::utils::logging::setLogLevel(level);
+    return source;
+  } catch (const std::runtime_error& e) {
+    cv::utils::logging::setLogLevel(level);
+    // A file no backend can decode is a bad input (exit 2); a device that does not open is a
+    // part that cannot start (exit 1).
+    if (uri.rfind("file:", 0) == 0) throw std::invalid_argument(e.what());
+    throw;
+  } catch (...) {
+    cv::utils::logging::setLogLevel(level);
+    throw;
+  }
 }
 
 std::unique_ptr<control::FlightInterface> makeDjiFlight(const runtime::AppConfig& config) {

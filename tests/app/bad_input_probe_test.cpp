@@ -260,6 +260,32 @@ std::vector<Case> cases() {
     const char* yaml;
     const char* needle;
   };
+  // ---- real sensors that cannot be opened (HOG needs no model file) ----------------------------
+  const std::string hog = cfg("hog", "vision: {detector: {type: hog}}");
+  const std::string fixed = " --flight fixed:0,0,1.5,90 --realtime --duration 1 " + hog;
+  const std::string cam = " --camera file:" + fx.scenario_ok;
+  const std::string lid = " --lidar vlp16:udp://127.0.0.1:0";
+  const Key sensors[] = {
+      {"pcap missing", "--lidar vlp16:pcap:///nonexistent/x.pcap", "/nonexistent/x.pcap"},
+      {"raw missing", "--lidar vlp16:raw:///nonexistent/x.bin", "/nonexistent/x.bin"},
+      {"pcap of garbage", "--lidar vlp16:pcap://GARBAGE", "vlp16:pcap://"},
+      {"udp address 999.1.1.1", "--lidar vlp16:udp://999.1.1.1:2368", "999.1.1.1"},
+      {"udp port 99999", "--lidar vlp16:udp://127.0.0.1:99999", "99999"},
+      {"udp port abc", "--lidar vlp16:udp://127.0.0.1:abc", "abc"},
+  };
+  for (const Key& k : sensors) {
+    std::string args = k.yaml;
+    const std::size_t at = args.find("GARBAGE");
+    if (at != std::string::npos) args.replace(at, 7, fx.garbage);
+    c.push_back({std::string("lidar: ") + k.name, args + cam + fixed, k.needle});
+  }
+  c.push_back({"camera file missing", lid + " --camera file:/nonexistent/v.mp4" + fixed,
+               "/nonexistent/v.mp4"});
+  c.push_back({"camera file of garbage", lid + " --camera file:" + fx.garbage + fixed, "camera source"});
+  c.push_back({"camera device missing", lid + " --camera v4l2:/dev/video99" + fixed, "/dev/video99"});
+  c.push_back({"camera pipeline without appsink", lid + " --camera gst:videotestsrc" + fixed,
+               "appsink"});
+  c.push_back({"--record on /proc", "--record /proc/cinepilot.bag", "--record"});
   const Key keys[] = {
       {"grid resolution a list", "mapping: {grid: {resolution: [1, 2]}}", "mapping.grid.resolution"},
       {"grid resolution a map", "mapping: {grid: {resolution: {a: 1}}}", "mapping.grid.resolution"},
