@@ -187,7 +187,12 @@ std::optional<std::string> checkAppConfig(const AppConfig& c) {
 AppConfig parseAppConfig(const std::string& yaml_text) {
   YAML::Node doc;
   try {
-    doc = YAML::Load(yaml_text);
+    // A second document (after `---`) would be ignored silently by YAML::Load.
+    const std::vector<YAML::Node> docs = YAML::LoadAll(yaml_text);
+    if (docs.size() > 1)
+      throw std::invalid_argument("config: " + std::to_string(docs.size()) +
+                                  " YAML documents (separated by ---); a config file holds one");
+    if (!docs.empty()) doc = docs.front();
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(std::string("malformed YAML: ") + e.what());
   }

@@ -388,7 +388,12 @@ Scenario parseRoot(const YAML::Node& root) {
 
 YAML::Node parseYaml(const std::string& text) {
   try {
-    return YAML::Load(text);
+    // A second document (after `---`) would be ignored silently by YAML::Load.
+    const std::vector<YAML::Node> docs = YAML::LoadAll(text);
+    if (docs.size() > 1)
+      throw std::invalid_argument(std::to_string(docs.size()) +
+                                  " YAML documents (separated by ---); a scenario file holds one");
+    return docs.empty() ? YAML::Node() : docs.front();
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument("YAML syntax error at line " + std::to_string(e.mark.line + 1) +
                                 ", column " + std::to_string(e.mark.column + 1) + ": " + e.msg);

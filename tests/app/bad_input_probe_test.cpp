@@ -134,7 +134,7 @@ std::vector<Case> cases() {
                              {"--camera-fps", "", "0"},
                              {"--save-frames-every", "--save-frames FRAMES", "0"}};
   for (const Numeric& n : numeric) {
-    for (const std::string& v : std::vector<std::string>{"nan", "NaN", "inf", "-inf", "1e30", "1e999", "abc", "''", "0x10", "5s", "' 5'", "1,5",
+    for (const std::string& v : std::vector<std::string>{"nan", "NaN", "inf", "-inf", "1e30", "1e999", "abc", "''", "0x10", "5s", "' 5'", "1,5", "1e-400",
           std::string(n.below)}) {
       std::string context = n.context;
       const std::size_t at = context.find("FRAMES");
@@ -286,6 +286,7 @@ std::vector<Case> cases() {
   c.push_back({"camera pipeline without appsink", lid + " --camera gst:videotestsrc" + fixed,
                "appsink"});
   c.push_back({"--record on /proc", "--record /proc/cinepilot.bag", "--record"});
+  const std::string long_number = "runtime: {sim_step_s: " + std::string(100000, '1') + "}\n";
   const Key keys[] = {
       {"grid resolution a list", "mapping: {grid: {resolution: [1, 2]}}", "mapping.grid.resolution"},
       {"grid resolution a map", "mapping: {grid: {resolution: {a: 1}}}", "mapping.grid.resolution"},
@@ -329,6 +330,14 @@ std::vector<Case> cases() {
       {"YAML syntax error", "planner: {n: [1,\n", "YAML"},
       {"tab indentation", "runtime:\n\tsim_step_s: 0.01\n", "cfg_tab"},
       {"comments only", "# nothing here\n", "empty"},
+      {"two YAML documents", "runtime: {sim_step_s: 0.01}\n---\nplanner: {n: 10}\n", "2 YAML documents"},
+      {"alias expansion (billion laughs)",
+       "camera: {a: &a [1,1,1,1,1,1,1,1,1,1], b: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a,*a], c: &c "
+       "[*b,*b,*b,*b,*b,*b,*b,*b,*b,*b], d: [*c,*c,*c,*c,*c,*c,*c,*c,*c,*c]}\n",
+       "camera.a"},
+      {"a 100000-digit number", long_number.c_str(),
+       "runtime.sim_step_s"},
+      {"grid of 0.01 m voxels", "mapping: {grid: {resolution: 0.01}}", "mapping.truncation_m"},
   };
   int i = 0;
   for (const Key& k : keys) {
@@ -392,6 +401,7 @@ std::vector<Case> cases() {
       {"actor speed 0", "speed: 2.5", "speed: 0", "actor.speed"},
       {"shot type unknown", "type: left", "type: diagonal", "shot.type"},
       {"tab indentation", "  seed: 7", "\tseed: 7", "YAML"},
+      {"two YAML documents", "", "---\nduration: 20", "2 YAML documents"},
   };
   for (const Patch& pt : patches) {
     const std::string text = patched(pt.from, pt.to);
