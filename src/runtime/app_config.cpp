@@ -126,6 +126,9 @@ vision::VisionConfig flightVisionDefaults() {
   // In flight the detector runs every 2nd frame, so a box unconfirmed for 1 s (7 detector
   // runs) is a tracker that slid off the actor (docs/vision.md, forest_biker).
   c.localizer.tracker.max_unconfirmed_s = 1.0;
+  // ... and its box is not used as a sighting after 0.4 s (3 detector runs) unconfirmed: the
+  // filter coasts through a trunk's occlusion instead of following the slid box.
+  c.localizer.measurement_max_unconfirmed_s = 0.4;
   // A target with no forecast to check it against must be seen twice (the simulator's false
   // positives are single-frame boxes, a real network's mostly too).
   c.localizer.tracker.acquire_confirmations = 2;

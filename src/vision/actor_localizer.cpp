@@ -41,6 +41,8 @@ void ActorLocalizer::reset() {
   filter_.reset();
   gimbal_.reset();
   filter_track_id_ = -1;
+  last_track_id_ = -1;
+  last_confirmed_s_ = -1e300;
 }
 
 FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
@@ -98,7 +100,16 @@ FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
     filter_ = ActorFilter(fc);
   }
 
-  if (r.track.valid) {
+  // A box is confirmed when a detection agrees with it; a newly acquired or re-acquired one
+  // comes from a detection.
+  if (r.track.valid &&
+      (r.track.associated || r.track.reacquired || r.track.track_id != last_track_id_)) {
+    last_confirmed_s_ = stamp_s;
+  }
+  last_track_id_ = r.track.track_id;
+  r.measurement_withheld = r.track.valid && config_.measurement_max_unconfirmed_s > 0 &&
+                           stamp_s - last_confirmed_s_ > config_.measurement_max_unconfirmed_s;
+  if (r.track.valid && !r.measurement_withheld) {
     const auto t0 = Clock::now();
     r.ground = projector_.projectBox(r.track.box_px, T_W_C);
     r.times_ms.ground_projection = msSince(t0);
@@ -154,7 +165,7 @@ ActorForecast ActorLocalizer::forecast(int n, double dt) const { return filter_.
 GimbalCommand ActorLocalizer::gimbalStep(const FrameResult& result, const GimbalAngles& current,
                                          double dt) {
   std::optional<Eigen::Vector2d> target;
-  if (result.track.valid) {
+  if (result.track.valid && !result.measurement_withheld) {
     const cv::Rect2d& b = result.track.box_px;
     target = Eigen::Vector2d(b.x + 0.5 * b.width, b.y + 0.5 * b.height);
   }

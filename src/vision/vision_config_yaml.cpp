@@ -287,7 +287,13 @@ const config::Fields<VisionConfig>& visionConfigFields() {
         .number(
             "filter.vehicle_centre_height_m",
             [](V & c) -> auto& { return c.localizer.vehicle_centre_height_m; }, "m", closed(0, 10),
-            "forecast z above the ground for vehicles");
+            "forecast z above the ground for vehicles")
+        .number(
+            "measurement_max_unconfirmed_s",
+            [](V & c) -> auto& { return c.localizer.measurement_max_unconfirmed_s; }, "s",
+            closed(0, 3600),
+            "a tracked box no detection confirmed for longer is not used by the filter and the "
+            "gimbal (0 = off)");
 
     f.section("heading", "the actor's heading estimators");
     f.number(

@@ -23,4 +23,8 @@ if(TARGET cinepilot)
   add_test(NAME Vision.StoppedActorClosedLoop
            COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/stopped_actor_closed_loop_test.sh $<TARGET_FILE:cinepilot>)
   set_tests_properties(Vision.StoppedActorClosedLoop PROPERTIES TIMEOUT 300 LABELS "vision;app")
+  # An actor passing behind trunks is coasted through and found again (docs/vision.md).
+  add_test(NAME Vision.OcclusionClosedLoop
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/occlusion_closed_loop_test.sh $<TARGET_FILE:cinepilot>)
+  set_tests_properties(Vision.OcclusionClosedLoop PROPERTIES TIMEOUT 300 LABELS "vision;app")
 endif()

@@ -33,6 +33,13 @@ struct ActorLocalizerConfig {
   bool auto_motion_model = true;
   double person_centre_height_m = 0.9;   ///< [m] forecast z above the ground for people
   double vehicle_centre_height_m = 0.75; ///< [m] ... for vehicles (CTRV classes)
+  /// [s] A tracked box that no detection has confirmed for longer than this is not given to
+  /// the filter (it coasts on its motion model) nor to the gimbal (it aims at the forecast),
+  /// while the tracker still follows it. When the actor passes behind a trunk, KCF / CSRT slide
+  /// onto the ground beside it and keep reporting success; fed to the filter that box drags
+  /// the estimate, the gimbal and the drone away from where the actor re-appears, and the
+  /// actor is lost for good (default scenario, t = 29 s). 0 = off (every tracked box is used).
+  double measurement_max_unconfirmed_s = 0.0;
   VelocityHeadingConfig velocity_heading;
   bool use_cnn_heading = false;          ///< build a CnnHeadingEstimator from cnn_heading
   CnnHeadingConfig cnn_heading;
@@ -61,6 +68,8 @@ struct FrameResult {
   std::optional<GroundHit> ground;            ///< world measurement (box bottom on the ground)
   Eigen::Matrix2d measurement_cov = Eigen::Matrix2d::Zero();  ///< [m^2] its noise
   bool measurement_accepted = false;          ///< the filter took it (not gated out)
+  /// The box was tracked but not used (unconfirmed for measurement_max_unconfirmed_s).
+  bool measurement_withheld = false;
   std::optional<HeadingMeasurement> heading_cnn;
   std::optional<HeadingMeasurement> heading_velocity;
   bool filter_initialised = false;
@@ -110,6 +119,8 @@ class ActorLocalizer {
   VelocityHeadingEstimator heading_velocity_;
   GimbalController gimbal_;
   int filter_track_id_ = -1;
+  int last_track_id_ = -1;            ///< track id of the previous frame
+  double last_confirmed_s_ = -1e300;  ///< [s] last frame a detection confirmed the track
 };
 
 /// Every key of the `vision:` section with unit, range and meaning (docs/config.md); angle keys

@@ -49,18 +49,22 @@ ActorStageOutput VisionStage::step(const CameraImage& image,
   if (r.track.valid) rec.box_px = r.track.box_px;
   rec.estimate_valid = r.filter_initialised;
   rec.estimate_W = r.state.position_W;
-  if (r.track.valid) last_seen_t_ = image.timestamp;
+  // A tracked box no detection has confirmed for a while is not trusted as a sighting
+  // (ActorLocalizerConfig::measurement_max_unconfirmed_s): the estimate coasts and the gimbal
+  // looks where the filter says the actor is.
+  const bool seen = r.track.valid && !r.measurement_withheld;
+  if (seen) last_seen_t_ = image.timestamp;
 
   if (r.filter_initialised) {
     auto estimate = std::make_shared<ActorEstimate>();
     estimate->timestamp = image.timestamp;
     estimate->forecast = localizer_.forecast(config_.forecast_n, config_.forecast_dt_s);
-    estimate->tracked_in_image = r.track.valid;
+    estimate->tracked_in_image = seen;
     estimate->box_px = rec.box_px;
-    estimate->lost_for_s = r.track.valid || last_seen_t_ < 0 ? 0.0 : image.timestamp - last_seen_t_;
+    estimate->lost_for_s = seen || last_seen_t_ < 0 ? 0.0 : image.timestamp - last_seen_t_;
     out.estimate = std::move(estimate);
   }
-  if (rec.tracked) {
+  if (seen) {
     out.gimbal_command = localizer_.gimbalStep(r, state->gimbal, dt).angles;
   } else if (r.filter_initialised) {
     // Lost in the image: look where the filter says the actor is now (it keeps forecasting
