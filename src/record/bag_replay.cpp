@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -345,9 +346,10 @@ boost::shared_ptr<M> readOrThrow(const std::string& path, const rosbag::MessageI
     return readMessage<M>(m);
   } catch (const ros::Exception& e) {
     const ros::Time t = m.getTime();
+    char stamp[32];
+    std::snprintf(stamp, sizeof stamp, "%u.%09u", t.sec, t.nsec);  // nsec zero-padded
     throw damaged(path, "the " + m.getDataType() + " message on " + m.getTopic() + " at bag time " +
-                            std::to_string(t.sec) + "." + std::to_string(t.nsec) +
-                            " s cannot be read (" + e.what() + ")");
+                            stamp + " s cannot be read (" + e.what() + ")");
   }
 }
 

@@ -676,7 +676,7 @@ TEST(BagReplayErrors, DamagedRecordsAndMessagesAreBagErrors) {
       {"array_length",
        at(first_stamp) - 4,
        u32(0xfffffff0u),
-       {topics::kVehicleState, "claims 4294967280 elements"}},
+       {topics::kVehicleState, "at bag time 1700001234.500000000 s", "claims 4294967280 elements"}},
       // A message record's op field length: its header no longer parses (rosbag: "Error
       // parsing header").
       {"record_header",
