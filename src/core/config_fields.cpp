@@ -577,6 +577,9 @@ const FieldInfo* findField(const std::vector<FieldInfo>& fields, const std::stri
 
 std::string readTextFile(const std::string& path, const std::string& what, std::size_t max_bytes) {
   const auto fail = [&](const std::string& reason) {
+    throw std::invalid_argument(path + ": cannot open the " + what + ": " + reason);
+  };
+  const auto failRead = [&](const std::string& reason) {
     throw std::invalid_argument(path + ": cannot read the " + what + ": " + reason);
   };
   if (path.empty()) throw std::invalid_argument("the " + what + " path is empty");
@@ -597,7 +600,7 @@ std::string readTextFile(const std::string& path, const std::string& what, std::
     if (n < 0) {
       const int err = errno;
       ::close(fd);
-      fail(std::strerror(err));
+      failRead(std::strerror(err));
     }
     if (n == 0) break;
     text.append(buf, static_cast<std::size_t>(n));
@@ -607,7 +610,8 @@ std::string readTextFile(const std::string& path, const std::string& what, std::
     }
   }
   ::close(fd);
-  if (text.find('\0') != std::string::npos) fail("binary data (NUL bytes), not a YAML text file");
+  if (text.find('\0') != std::string::npos)
+    failRead("binary data (NUL bytes), not a YAML text file");
   return text;
 }
 

@@ -22,9 +22,12 @@
 
 #include <gtest/gtest.h>
 
+#include "cinepilot/core/config_fields.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
+namespace config = cinepilot::config;
 
 struct Outcome {
   int exit_code = -1;
@@ -449,6 +452,40 @@ TEST(BadInput, EveryCaseExitsTwoWithOneLineBeforeAnyWork) {
   // Printed so the count in docs/testing.md can be checked against a run.
   std::printf("bad-input probe: %zu cases, %d failed\n", all.size(), failed);
   EXPECT_GE(all.size(), 200u);
+}
+
+// The text reader behind every flag: what a number may look like, and the message.
+TEST(BadInput, FlagTextReaderIsStrict) {
+  struct S {
+    double x = 1;
+    int n = 1;
+  };
+  config::Fields<S> fields;
+  fields.number("--x", [](S& s) -> double& { return s.x; }, "m", config::closed(-10, 10), "x")
+      .number("--n", [](S& s) -> int& { return s.n; }, "", config::closed(1, 100), "n");
+  const config::FieldInfo& x = fields.list()[0];
+  const config::FieldInfo& n = fields.list()[1];
+  S s;
+  for (const char* good : {"0", "-10", "10", "2.5", "+3", "1e1", "-1E-3", ".5"}) {
+    EXPECT_NO_THROW(config::setFromText(x, good, &s)) << good;
+    EXPECT_DOUBLE_EQ(s.x, std::stod(good)) << good;
+  }
+  for (const char* bad : {"", " 1", "1 ", "nan", "inf", "-inf", "infinity", "0x1", "1e999",
+                          "1e-400", "5s", "1,5", "--", "e", "10.0001", "-11", "1e308"}) {
+    try {
+      config::setFromText(x, bad, &s);
+      ADD_FAILURE() << "'" << bad << "' was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_EQ(std::string(e.what()).rfind("--x = ", 0), 0u) << e.what();
+      EXPECT_NE(std::string(e.what()).find("must be a finite number in [-10, 10]"),
+                std::string::npos)
+          << e.what();
+    }
+  }
+  EXPECT_NO_THROW(config::setFromText(n, "1e2", &s));
+  EXPECT_EQ(s.n, 100);
+  for (const char* bad : {"2.5", "0", "101", "1e10"})
+    EXPECT_THROW(config::setFromText(n, bad, &s), std::invalid_argument) << bad;
 }
 
 // Valid values at the ends of the documented ranges still run (exit 0, a report).

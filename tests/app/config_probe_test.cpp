@@ -3,6 +3,8 @@
 // refused with std::invalid_argument, one line naming the key; in-range values must never
 // crash. A second pass runs the cinepilot executable on one bad value per key: exit 2 and one
 // line of output naming the key.
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -252,7 +254,9 @@ Outcome run(const std::string& args) {
 }
 
 TEST(ConfigProbe, CinepilotExitsTwoWithOneLineForABadValueOfEveryKey) {
-  const auto dir = std::filesystem::temp_directory_path() / "cp_config_probe";
+  // Per process: two runs of this test at once (two build trees) must not share the file.
+  const auto dir = std::filesystem::temp_directory_path() /
+                   ("cp_config_probe_" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   const std::string file = (dir / "probe.yaml").string();
   int runs = 0;

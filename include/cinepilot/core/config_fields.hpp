@@ -152,7 +152,8 @@ const FieldInfo* findField(const std::vector<FieldInfo>& fields, const std::stri
 /// the path) what cannot be a config or scenario file before reading it: a missing path, a
 /// directory, a device or pipe (/dev/zero would never end), a file larger than `max_bytes`, a
 /// read error (EIO, permission), and content with NUL bytes (binary data).
-/// Message: "<path>: cannot read the <what>: <reason>".
+/// Message: "<path>: cannot open the <what>: <reason>" (missing, directory, device, too large)
+/// or "<path>: cannot read the <what>: <reason>" (read error, binary data).
 std::string readTextFile(const std::string& path, const std::string& what,
                          std::size_t max_bytes = 16u << 20);
 
