@@ -89,6 +89,9 @@ run_one() {
         grep -o "$build/[^\" ]*" | xargs -r -n1 basename | sort -u)
     done
     if [ "$app" = "yes" ]; then targets+=(cinepilot); fi
+    if [ "${#targets[@]}" -gt 0 ]; then
+      mapfile -t targets < <(printf '%s\n' "${targets[@]}" | sort -u)
+    fi
     if [ "${#targets[@]}" -eq 0 ]; then
       echo "=== [$san] no test targets for labels: ${labels[*]}" >&2
       status=1; summary+=("$san: no targets"); return
@@ -98,6 +101,20 @@ run_one() {
   if ! cmake --build "$build" -j "$jobs" ${targets[@]:+--target "${targets[@]}"}; then
     status=1; summary+=("$san: BUILD FAILED"); return
   fi
+  # A header edited in the working tree during the build leaves objects compiled against the
+  # old and the new layout linked together (crashes that are no sanitizer finding): build
+  # again until ninja has nothing left to do.
+  local pass out
+  for pass in 1 2 3 4 5; do
+    out="$(cmake --build "$build" -j "$jobs" ${targets[@]:+--target "${targets[@]}"} 2>&1)" || {
+      echo "$out"; status=1; summary+=("$san: BUILD FAILED"); return; }
+    if grep -q 'no work to do' <<<"$out"; then break; fi
+    echo "=== [$san] sources changed during the build: rebuilt ($pass)"
+    if [ "$pass" -eq 5 ]; then
+      status=1; summary+=("$san: sources kept changing during the build"); return
+    fi
+  done
+  echo "=== [$san] tree: $(git -C "$root" rev-parse --short HEAD)$(git -C "$root" diff --quiet HEAD -- src include tests || echo ' + uncommitted changes') at $(date -u +%H:%M) UTC"
 
   # Every process of this run writes its sanitizer reports under log_dir as well as to stderr,
   # so a report that a test swallowed (a death test, a child process) still fails the run.
