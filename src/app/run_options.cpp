@@ -303,6 +303,7 @@ config::Fields<RunOptions> buildFields() {
                                                             {"debug", "debug"},
                                                             {"info", "info"},
                                                             {"warn", "warn"},
+                                                            {"warning", "warning"},
                                                             {"error", "error"},
                                                             {"off", "off"}},
            "log level on stderr");
