@@ -83,6 +83,9 @@ std::optional<std::string> fixedPose(const std::string& spec) {
   std::vector<double> xs;
   std::stringstream ss(spec);
   for (std::string item; std::getline(ss, item, ',');) {
+    // Blanks around a number are fine (fixed:0, 0, 1.5, 90), as FixedPoseFlight reads them.
+    const std::size_t b = item.find_first_not_of(" \t"), e = item.find_last_not_of(" \t");
+    item = b == std::string::npos ? "" : item.substr(b, e - b + 1);
     char* end = nullptr;
     errno = 0;
     const double x = std::strtod(item.c_str(), &end);
