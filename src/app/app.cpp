@@ -213,45 +213,15 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
   if (auto e = runtime::checkAppConfig(config)) bad(*e);
   checkAdapterSections(config);
   if (options.duration_s) checkMapPublishedWithin(config.runtime, *options.duration_s, options);
-  if (!options.frames_dir.empty()) {
-    std::error_code ec;
-    std::filesystem::create_directories(options.frames_dir, ec);
-    if (ec) bad("--save-frames: cannot create '" + options.frames_dir + "': " + ec.message());
-  }
-  prepareOutputDir(options.out_dir);
-  if (!options.record_path.empty()) {
-    // The recorder opens its bag after the world is built; a path it cannot create is found
-    // now. A file that did not exist is removed again.
-    const bool existed = std::filesystem::exists(options.record_path);
-    std::ofstream probe(options.record_path, std::ios::app);
-    if (!probe) bad("--record " + options.record_path + ": cannot create the file");
-    probe.close();
-    if (!existed) std::filesystem::remove(options.record_path);
-  }
-  std::shared_ptr<vision::Detector> network;
-  if (!options.ground_truth_actor && dnnCertain(options)) network = makeNetworkDetector(config);
-  const runtime::RuntimeConfig& rt = config.runtime;
-  // Lock-step runs must not depend on OpenCV's thread pool: how it splits work (and breaks
-  // ties) can vary with load, and one CI run saw a vision estimate differ between two
-  // identical runs. Run OpenCV on the calling thread; the pipeline's own threads still run in
-  // parallel.
-  if (!options.realtime) cv::setNumThreads(0);
-
-  RunOutcome outcome;
-  RunContext& ctx = outcome.context;
-  ctx.simulated = options.simulated();
-  Parts p;
-  runtime::ExecutorConfig ecfg;
-  SourceOptions sopt;
-  sopt.pace_realtime = options.realtime;
-  double duration = std::numeric_limits<double>::infinity();
-
-  // ---- sources and vehicle ----------------------------------------------------------------
   sim::Scenario scenario;
   std::vector<runtime::Fault> scenario_faults;  // the scenario's `faults:` (simulation)
-  if (ctx.simulated) {
+  // The scenario (simulation; on a replay it gives the shot and the simulated detector's spec)
+  // is read and checked before anything is created or written, the output folder included.
+  if (options.simulated() || !options.replay_path.empty()) {
     scenario = options.scenario_path.empty() ? sim::defaultScenario()
                                              : sim::loadScenario(options.scenario_path);
+  }
+  if (options.simulated()) {
     if (options.duration_s) scenario.duration_s = *options.duration_s;
     if (options.shot_type) {
       scenario.shot.type = *options.shot_type;
@@ -285,6 +255,50 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
         bad(scenario.source + ": faults[" + std::to_string(i) + "]: " + e.what());
       }
     }
+  }
+  if (!options.frames_dir.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(options.frames_dir, ec);
+    if (ec) bad("--save-frames: cannot create '" + options.frames_dir + "': " + ec.message());
+  }
+  prepareOutputDir(options.out_dir);
+  if (!options.record_path.empty()) {
+    // The recorder opens its bag after the world is built; a path it cannot create is found
+    // now. A file that did not exist is removed again.
+    const bool existed = std::filesystem::exists(options.record_path);
+    std::ofstream probe(options.record_path, std::ios::app);
+    if (!probe) bad("--record " + options.record_path + ": cannot create the file");
+    probe.close();
+    if (!existed) std::filesystem::remove(options.record_path);
+  }
+  std::shared_ptr<vision::Detector> network;
+  if (!options.ground_truth_actor && dnnCertain(options)) network = makeNetworkDetector(config);
+  const runtime::RuntimeConfig& rt = config.runtime;
+  // Lock-step runs must not depend on OpenCV's thread pool: how it splits work (and breaks
+  // ties) can vary with load, and one CI run saw a vision estimate differ between two
+  // identical runs. Run OpenCV on the calling thread; the pipeline's own threads still run in
+  // parallel.
+  if (!options.realtime) cv::setNumThreads(0);
+#if defined(__SANITIZE_THREAD__)
+  // Under ThreadSanitizer real-time runs too: OpenCV's pool is TBB (uninstrumented), whose
+  // hand-over of a parallel_for_ region to a worker TSan cannot see, so every image a stage
+  // thread passes to the pool was reported as a race (docs/testing.md, "Sanitizer results").
+  // On the calling thread, OpenCV's work is ordered by the pipeline's own synchronisation,
+  // which is what TSan is here to check.
+  cv::setNumThreads(0);
+#endif
+
+  RunOutcome outcome;
+  RunContext& ctx = outcome.context;
+  ctx.simulated = options.simulated();
+  Parts p;
+  runtime::ExecutorConfig ecfg;
+  SourceOptions sopt;
+  sopt.pace_realtime = options.realtime;
+  double duration = std::numeric_limits<double>::infinity();
+
+  // ---- sources and vehicle ----------------------------------------------------------------
+  if (ctx.simulated) {
     sim::SimulatedWorld::Options wopt;
     wopt.T_B_L = config.mapping.T_B_L();
     wopt.ground_truth_truncation_m = config.mapping.truncation_m;
@@ -301,8 +315,6 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
   } else if (!options.replay_path.empty()) {
     // The scenario (default or --scenario) gives what a recording does not hold: the shot and
     // the simulated detector's spec and seed.
-    scenario = options.scenario_path.empty() ? sim::defaultScenario()
-                                             : sim::loadScenario(options.scenario_path);
     record::ReplayConfig rcfg;
     if (!config.replay_yaml.empty()) rcfg = record::replayConfigFromYaml(config.replay_yaml, rcfg);
     // A bag that cannot be opened or read (missing, not a bag, truncated, damaged) is a bad
