@@ -25,6 +25,8 @@ if(TARGET cinepilot)
   set_tests_properties(Vision.StoppedActorClosedLoop PROPERTIES TIMEOUT 300 LABELS "vision;app")
   # An actor passing behind trunks is coasted through and found again (docs/vision.md).
   add_test(NAME Vision.OcclusionClosedLoop
-           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/occlusion_closed_loop_test.sh $<TARGET_FILE:cinepilot>)
-  set_tests_properties(Vision.OcclusionClosedLoop PROPERTIES TIMEOUT 300 LABELS "vision;app")
+           COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/occlusion_closed_loop_test.sh $<TARGET_FILE:cinepilot>
+                   ${PROJECT_SOURCE_DIR})
+  set_tests_properties(Vision.OcclusionClosedLoop PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
+                       LABELS "vision;app")
 endif()

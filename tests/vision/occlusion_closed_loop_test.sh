@@ -6,10 +6,19 @@
 # (vision.measurement_max_unconfirmed_s), so the filter coasts through the occlusion and the
 # actor is found again where it re-appears. Before that rule: honest tracked fraction 0.77,
 # wrong target 9 %, actor RMSE 2.9 m; with it 0.975, 1.7 %, 0.33 m (docs/vision.md).
-# Usage: occlusion_closed_loop_test.sh CINEPILOT_EXE [EXTRA_FLAGS...]
+# Runs in SOURCE_DIR so that the simulator draws the photo actor (models/sim_assets, made by
+# tools/setup.sh), the rendering a user gets; without the photos it draws the procedural figure,
+# on which these numbers were not measured, so the test is skipped (exit 77).
+# Usage: occlusion_closed_loop_test.sh CINEPILOT_EXE SOURCE_DIR [EXTRA_FLAGS...]
 set -euo pipefail
-exe="$1"
-shift
+exe="$(realpath "$1")"
+src="$2"
+shift 2
+cd "$src"
+if [[ ! -f models/sim_assets/actors.txt ]]; then
+  echo "SKIP: actor photo cut-outs models/sim_assets missing (bash tools/setup.sh)"
+  exit 77
+fi
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 cat > "$out/occlusion.yaml" <<'YAML'
