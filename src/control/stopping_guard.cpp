@@ -110,56 +110,74 @@ StopCheck StoppingGuard::check(const Eigen::Vector3d& p, const Eigen::Vector3d& 
   const double slope = 1.0 + chord;
 
   const double d0 = map.distance(p);
-  double base = required;
   if (!std::isfinite(d0)) {
     out.samples = 1;
     out.worst_margin_m = -std::numeric_limits<double>::infinity();
     out.violation_at_m = 0;
     return out;
   }
-  if (d0 - rho < required + floor_m * slope) {
-    // Already inside the requirement (a new obstacle, a drift): allow a stop whose nominal
-    // line never gets closer than the start, so the vehicle can move out instead of being
-    // frozen in place. No tolerance: any slack would let it ratchet inwards tick by tick.
-    out.recovery = true;
-    base = d0;
-  }
   // Recovery is a relative test, not a proof: sample at least every quarter voxel there.
   const double recovery_step = std::max(0.25 * res, 0.05);
   const bool start_known = map.isKnownFree(p);
 
-  double s = 0;
-  bool ok = true;
-  double d = d0;
-  for (int i = 0;; ++i) {
-    if (i > 0) d = map.distance(p + dir * s);
-    ++out.samples;
-    const Eigen::Vector3d q = p + dir * s;
-    const double margin = out.recovery ? d - base : d - base - width(s);
-    if (std::isfinite(d)) out.min_map_clearance_m = std::min(out.min_map_clearance_m, d);
-    out.worst_margin_m = std::min(
-        out.worst_margin_m, std::isfinite(d) ? margin : -std::numeric_limits<double>::infinity());
-    // Unknown space is an obstacle. In recovery from a start the field itself does not call
-    // known free (the vehicle inside a freshly seen border voxel), only the distance rule applies.
-    const bool known = std::isfinite(d) && (map.isKnownFree(q) || (out.recovery && !start_known));
-    const bool sample_ok = out.recovery ? margin >= 0 : margin >= floor_m * slope;
-    if (!known || !sample_ok) {
-      ok = false;
-      out.violation_at_m = s;
-      break;
+  // One walk along the nominal line; `recovery` selects the rule (see the header).
+  auto walk = [&](bool recovery) {
+    StopCheck w = out;
+    w.recovery = recovery;
+    const double base = recovery ? d0 : required;
+    double s = 0;
+    double d = d0;
+    for (int i = 0;; ++i) {
+      if (i > 0) d = map.distance(p + dir * s);
+      ++w.samples;
+      const Eigen::Vector3d q = p + dir * s;
+      const double margin = recovery ? d - base : d - base - width(s);
+      if (std::isfinite(d)) w.min_map_clearance_m = std::min(w.min_map_clearance_m, d);
+      w.worst_margin_m = std::min(
+          w.worst_margin_m, std::isfinite(d) ? margin : -std::numeric_limits<double>::infinity());
+      // Unknown space is an obstacle. In recovery from a start the field itself does not call
+      // known free (the vehicle inside a freshly seen border voxel), only the distance rule
+      // applies.
+      const bool known = std::isfinite(d) && (map.isKnownFree(q) || (recovery && !start_known));
+      const bool sample_ok = recovery ? margin >= 0 : margin >= floor_m * slope;
+      if (!known || !sample_ok) {
+        w.violation_at_m = s;
+        return w;
+      }
+      if (s >= w.length_m) break;
+      double step = margin / slope;
+      if (recovery) step = std::max(step, recovery_step);
+      s = std::min(s + step, w.length_m);
+      if (w.samples >= config_.max_samples) {  // not proven within the budget: unsafe
+        w.violation_at_m = s;
+        return w;
+      }
     }
-    if (s >= out.length_m) break;
-    double step = margin / slope;
-    if (out.recovery) step = std::max(step, recovery_step);
-    s = std::min(s + step, out.length_m);
-    if (out.samples >= config_.max_samples) {  // not proven within the budget: unsafe
-      ok = false;
-      out.violation_at_m = s;
-      break;
-    }
+    w.safe = true;
+    return w;
+  };
+
+  if (d0 - rho < required + floor_m * slope) {
+    // Already inside the requirement (a new obstacle, a drift): allow a stop whose nominal
+    // line never gets closer than the start, so the vehicle can move out instead of being
+    // frozen in place. No tolerance: any slack would let it ratchet inwards tick by tick.
+    return walk(true);
   }
-  out.safe = ok;
-  return out;
+  StopCheck proof = walk(false);
+  // A vehicle near rest may end up going anywhere (chord 2), so its short stop is a ball that
+  // grows at `slope` per metre: no stop can be proven from a start closer to the requirement
+  // than that ball needs (at most slope * (coast + (2 dv)^2 / (2 a_b)), 0.2 m at 50 Hz). From
+  // such a start a failed proof falls back to the recovery rule, else a vehicle that came to
+  // rest just outside the requirement is braked on every tick for good (forest_biker.yaml at
+  // t = 40 s: at rest 0.07 m outside it, 2500 brakes, and no slide, whose stop failed the
+  // same way). Starts the proof accepts are unchanged.
+  const double band = u <= dv ? slope * out.length_m : 0.0;
+  if (!proof.safe && d0 - rho < required + floor_m * slope + band) {
+    StopCheck relative = walk(true);
+    relative.samples += proof.samples;
+    return relative;
+  }
+  return proof;
 }
 
 Setpoint StoppingGuard::brakeSetpoint(const StopCheck& stop, double timestamp_s, double yaw_rad,

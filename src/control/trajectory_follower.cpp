@@ -329,7 +329,9 @@ void TrajectoryFollower::limitForBraking(const VehicleState& state, const Signed
       break;
     }
   }
-  const double v_allowed = std::sqrt(2 * a * std::max(free_m, 0.0));
+  double v_allowed = std::sqrt(2 * a * std::max(free_m, 0.0));
+  if (config_.guard.enabled)
+    v_allowed = std::min(v_allowed, guardSpeedLimit(state, map, dir, v_cmd));
   const double along = sp->velocity_W.dot(dir);
   if (along <= v_allowed) return;
   // Cut the velocity and the position lead along `dir` only: turning away stays allowed.
@@ -338,6 +340,26 @@ void TrajectoryFollower::limitForBraking(const VehicleState& state, const Signed
   const double lead_allowed = std::max(0.0, std::min(lead, v_allowed * 0.25));
   if (lead > lead_allowed) sp->position_W -= (lead - lead_allowed) * dir;
   ++stats_.speed_limited;
+}
+
+double TrajectoryFollower::guardSpeedLimit(const VehicleState& state,
+                                           const SignedDistanceField& map,
+                                           const Eigen::Vector3d& dir, double v_max) const {
+  // The fastest speed along `dir` at which braking could still wait two more control periods:
+  // one more than the guard's own test (step 5), so the governor slows the vehicle before the
+  // guard has to stop it. The guard's stop is a straight line along the velocity, so a plan
+  // that curves past a trunk at speed would otherwise run into a guard brake that ends at rest
+  // in front of the trunk (forest_biker.yaml: 3-5 s stuck at each of four trees); cutting only
+  // the speed along the motion leaves the turn, and the vehicle leaves the trunk's line slower.
+  const double delay = config_.guard.latency_s + 2 * config_.period_s();
+  auto safe = [&](double u) { return guard_.check(state.position_W, u * dir, delay, map).safe; };
+  if (safe(v_max)) return v_max;
+  double lo = 0, hi = v_max;  // hi is unsafe; lo is the answer when nothing is proven safe
+  for (int i = 0; i < 10 && hi - lo > 0.05; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (safe(mid) ? lo : hi) = mid;
+  }
+  return lo;
 }
 
 }  // namespace cinepilot::control

@@ -566,6 +566,28 @@ TEST(StoppingGuard, RecoveryLetsTheVehicleLeaveButNotGoDeeper) {
   EXPECT_FALSE(g.check(p, Eigen::Vector3d::Zero(), 0.1, wall, std::nullopt, &forward).safe);
 }
 
+TEST(StoppingGuard, AtRestJustOutsideTheRequirementTheRecoveryRuleApplies) {
+  // The band where a stop from rest cannot be proven (its tube widens at 2 per metre), just
+  // outside the requirement: moving along the wall or away is allowed, towards it is not.
+  const StoppingGuard g;
+  const double delay = 0.05;
+  const double rho = 0.5 * g.config().max_accel_mps2 * delay * delay;
+  const double gap = g.requiredClearance() + rho + 0.07;  // floor 0.06 < 0.07 < floor + band
+  const PrimitiveField wall = wallAtX(gap);
+  const Eigen::Vector3d p = Eigen::Vector3d::Zero();
+  const Eigen::Vector3d along(0, 1, 0), away(-1, 0, 0), toward(1, 0, 0);
+  const StopCheck parallel = g.check(p, Eigen::Vector3d::Zero(), delay, wall, std::nullopt, &along);
+  EXPECT_TRUE(parallel.safe);
+  EXPECT_TRUE(parallel.recovery);
+  EXPECT_TRUE(g.check(p, Eigen::Vector3d::Zero(), delay, wall, std::nullopt, &away).safe);
+  EXPECT_FALSE(g.check(p, Eigen::Vector3d::Zero(), delay, wall, std::nullopt, &toward).safe);
+  // Further out the proof itself passes, and it is the proof's answer.
+  const PrimitiveField far = wallAtX(gap + 0.5);
+  const StopCheck proven = g.check(p, Eigen::Vector3d::Zero(), delay, far, std::nullopt, &toward);
+  EXPECT_TRUE(proven.safe);
+  EXPECT_FALSE(proven.recovery);
+}
+
 TEST(StoppingGuard, NonFiniteInputIsUnsafe) {
   const StoppingGuard g;
   const PrimitiveField wall = wallAtX(100);
@@ -696,6 +718,20 @@ TEST(GuardSlide, AVehicleInsideTheClearanceNextToATrunkSlidesOutInsteadOfFreezin
   EXPECT_GE(slid.min_true_clearance_m, kRadius + 0.5);
   // ... and it got round: past the trunk's side towards the goal.
   EXPECT_LT(slid.end.x(), 1.0);
+}
+
+TEST(GuardSlide, AVehicleAtRestJustOutsideTheClearanceIsNotFrozen) {
+  // At rest 0.07 m outside the required field clearance of the trunk: too close for any stop
+  // from rest to be proven (its ball grows at 3 m per metre), not close enough to be "inside".
+  // forest_biker.yaml froze there for 50 s (every tick a brake, no slide) before the guard
+  // fell back to the recovery rule in that band.
+  const TrajectoryFollower::Config cfg;
+  const double required = StoppingGuard(cfg.guard).requiredClearance();
+  const Eigen::Vector3d start(0.3 + required + 0.07, 0.2, 5), goal(-10, 1.0, 5);
+  const SlideRun run = flyAtTrunk(0.5, start, goal);
+  EXPECT_GT(run.travelled_m, 2.0) << "brakes " << run.brakes << ", slides " << run.slides;
+  EXPECT_LT(run.end.x(), 1.0);
+  EXPECT_GE(run.min_true_clearance_m, kRadius + 0.5);
 }
 
 TEST(GuardSlide, APlanStraightIntoAWallStillBrakes) {

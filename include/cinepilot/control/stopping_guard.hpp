@@ -113,7 +113,9 @@ class StoppingGuard {
   /// Normal mode: safe iff every point within the tube is proven `requiredClearance()` clear
   /// (see the file comment). Recovery (the start itself is inside that requirement): safe iff
   /// the field along the nominal line never drops below its value at the start, and stays
-  /// known free if the start is.
+  /// known free if the start is. A near-rest start (speed <= max_accel * delay) whose proof
+  /// fails within `3 x stop length` outside the requirement, where no stop from rest can be
+  /// proven, gets the recovery rule too (`recovery` is then true).
   StopCheck check(const Eigen::Vector3d& position_W, const Eigen::Vector3d& velocity_W,
                   double delay_s, const SignedDistanceField& map,
                   std::optional<double> decel_mps2 = std::nullopt,

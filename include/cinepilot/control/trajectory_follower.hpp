@@ -126,7 +126,9 @@ TrajectorySample sampleTrajectory(const Trajectory& trajectory, double t_s,
 ///    1-Lipschitz field and that spacing the whole segment keeps at least half the required
 ///    clearance between samples.
 /// Non-finite distances count as unsafe.
-/// 4. the braking governor (if on) cuts the speed toward the nearest obstacle ahead;
+/// 4. the braking governor (if on) cuts the speed toward the nearest obstacle ahead (with the
+///    guard on, also to the fastest speed whose stop the guard proves when braking waits two
+///    control periods: guardSpeedLimit);
 /// 5. the stopping guard (`Config::guard`, on by default): if braking could not safely wait one
 ///    more control period, i.e. the stop that starts `guard.latency_s + period_s()` from now (the
 ///    earliest a *next* setpoint can act) could come closer than the guard's required
@@ -248,6 +250,10 @@ class TrajectoryFollower {
  private:
   Result hold(FollowStatus status, double now_s, const VehicleState& state, double clearance_m);
   void limitForBraking(const VehicleState& state, const SignedDistanceField& map, Setpoint* sp);
+  /// [m/s] with the guard on: the largest speed in [0, v_max] along the unit `dir` whose stop,
+  /// braking two control periods later, the guard proves (bisection to 0.05 m/s).
+  double guardSpeedLimit(const VehicleState& state, const SignedDistanceField& map,
+                         const Eigen::Vector3d& dir, double v_max) const;
   FollowStatus checkPath(const Eigen::Vector3d& from_W, const Eigen::Vector3d& to_W,
                          const SignedDistanceField& map) const;
   /// Step 5 of the gate on a tracking result: may replace it by a stop. @return true if it did.
