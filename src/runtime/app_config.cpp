@@ -129,6 +129,7 @@ vision::VisionConfig flightVisionDefaults() {
   // ... and its box is not used as a sighting after 0.4 s (3 detector runs) unconfirmed: the
   // filter coasts through a trunk's occlusion instead of following the slid box.
   c.localizer.measurement_max_unconfirmed_s = 0.4;
+  c.localizer.measurement_border_px = 2.0;  // boxes cut by the image: no footprint (vision.md)
   // A target with no forecast to check it against must be seen twice (the simulator's false
   // positives are single-frame boxes, a real network's mostly too).
   c.localizer.tracker.acquire_confirmations = 2;

@@ -109,7 +109,13 @@ FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
   last_track_id_ = r.track.track_id;
   r.measurement_withheld = r.track.valid && config_.measurement_max_unconfirmed_s > 0 &&
                            stamp_s - last_confirmed_s_ > config_.measurement_max_unconfirmed_s;
-  if (r.track.valid && !r.measurement_withheld) {
+  if (r.track.valid && !r.measurement_withheld && config_.measurement_border_px > 0) {
+    const cv::Rect2d& b = r.track.box_px;
+    const double m = config_.measurement_border_px;
+    r.measurement_clipped =
+        b.x < m || b.x + b.width > camera_.width_px - m || b.y + b.height > camera_.height_px - m;
+  }
+  if (r.track.valid && !r.measurement_withheld && !r.measurement_clipped) {
     const auto t0 = Clock::now();
     r.ground = projector_.projectBox(r.track.box_px, T_W_C);
     r.times_ms.ground_projection = msSince(t0);

@@ -293,7 +293,12 @@ const config::Fields<VisionConfig>& visionConfigFields() {
             [](V & c) -> auto& { return c.localizer.measurement_max_unconfirmed_s; }, "s",
             closed(0, 3600),
             "a tracked box no detection confirmed for longer is not used by the filter and the "
-            "gimbal (0 = off)");
+            "gimbal (0 = off)")
+        .number(
+            "measurement_border_px",
+            [](V & c) -> auto& { return c.localizer.measurement_border_px; }, "px", closed(0, 1000),
+            "a tracked box this close to the image's left, right or bottom edge steers the "
+            "gimbal but is not used by the filter (0 = off)");
 
     f.section("heading", "the actor's heading estimators");
     f.number(

@@ -1,5 +1,6 @@
 // ActorLocalizer end to end on a synthetic camera with a detector that projects the true actor.
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -25,6 +26,10 @@ class ProjectingDetector : public Detector {
     const double w = 0.4 * h;
     Detection d;
     d.box_px = cv::Rect2d(feet->x() - 0.5 * w + n(rng_), head->y() + n(rng_), w, h);
+    if (clip_to_image) {  // as a detector does: only the visible part is boxed
+      d.box_px &= cv::Rect2d(0, 0, cam_.width_px, cam_.height_px);
+      if (d.box_px.area() <= 0) return {};
+    }
     d.class_id = class_id_;
     d.score = 0.8;
     return {d};
@@ -34,6 +39,7 @@ class ProjectingDetector : public Detector {
   Eigen::Vector3d p_W = Eigen::Vector3d::Zero();
   double height_m = 1.8;
   double pixel_noise = 1.0;
+  bool clip_to_image = false;
 
  private:
   CameraModel cam_;
@@ -120,6 +126,57 @@ TEST(ActorLocalizerTest, VehicleGetsCtrvAndEmptyFramesOnlyPredict) {
   EXPECT_TRUE(u.track.valid);
   EXPECT_FALSE(u.ground);
   EXPECT_FALSE(u.filter_initialised);
+}
+
+// A person walking towards a low camera (2.5 m up, 10 deg down: a biker passing close to the
+// drone) until the feet leave the image at its bottom edge, then the head too. While the box
+// is cut by the border its bottom is not the footprint, and ray-cast to the ground it stays
+// where the image ends (about 3.5 m out). With `measurement_border_px` the cut boxes are
+// flagged and not used, and the filter coasts on its motion model; without, they hold the
+// estimate at the image's edge while the person walks on.
+double worstErrorLeavingTheImage(double border_px, int* clipped_frames) {
+  const CameraModel cam = CameraModel::fromHorizontalFov(960, 540, 80 * M_PI / 180);
+  auto det = std::make_shared<ProjectingDetector>(cam, 0, 5);
+  det->pixel_noise = 0.0;
+  det->clip_to_image = true;
+  ActorLocalizerConfig cfg;
+  cfg.tracker.backend = "none";
+  cfg.measurement_border_px = border_px;
+  ActorLocalizer loc(cfg, cam, det);
+  GimbalAngles g;
+  g.pitch_rad = 10 * M_PI / 180;
+  const Eigen::Isometry3d T_W_C = cameraPose(bodyPose({0, 0, 2.5}, 0.0), g);
+  det->T_W_C = T_W_C;
+  const Eigen::Vector2d v(-1.5, 0.0);
+  double worst = 0;
+  *clipped_frames = 0;
+  for (int k = 0; k <= 45; ++k) {  // x from 8 m to 1.25 m
+    const double t = 0.1 * k;
+    det->p_W = Eigen::Vector3d(8.0 + v.x() * t, 0.3, 0);
+    const FrameResult r = loc.process(cv::Mat(cam.height_px, cam.width_px, CV_8UC3), t, T_W_C);
+    if (r.measurement_clipped) {
+      ++*clipped_frames;
+      EXPECT_FALSE(r.ground) << k;
+    }
+    if (r.filter_initialised) {
+      worst = std::max(worst, (r.state.position_W - det->p_W.head<2>()).norm());
+    }
+  }
+  return worst;
+}
+
+TEST(ActorLocalizerTest, ABoxCutByTheImageBorderIsNotAFootprint) {
+  int clipped_on = 0, clipped_off = 0;
+  const double with_rule = worstErrorLeavingTheImage(2.0, &clipped_on);
+  const double without = worstErrorLeavingTheImage(0.0, &clipped_off);
+  EXPECT_GT(clipped_on, 10);
+  EXPECT_EQ(clipped_off, 0);
+  EXPECT_LT(with_rule, 0.3);
+  EXPECT_GT(without, 2 * with_rule);
+  std::printf(
+      "[border] worst position error: %.3f m with the rule "
+      "(%d cut frames), %.3f m without\n",
+      with_rule, clipped_on, without);
 }
 
 }  // namespace

@@ -40,6 +40,12 @@ struct ActorLocalizerConfig {
   /// the estimate, the gimbal and the drone away from where the actor re-appears, and the
   /// actor is lost for good (default scenario, t = 29 s). 0 = off (every tracked box is used).
   double measurement_max_unconfirmed_s = 0.0;
+  /// [px] A tracked box within this many pixels of the image's left, right or bottom edge is
+  /// cut by the image: its bottom centre is not the actor's footprint, and ray-cast to the
+  /// ground it puts the actor metres off (a biker passing 3 m beside the drone at a low tilt:
+  /// 7 m across the track, and the estimate coasted away for good). Such a box still steers
+  /// the gimbal but is not given to the filter. 0 = off.
+  double measurement_border_px = 0.0;
   VelocityHeadingConfig velocity_heading;
   bool use_cnn_heading = false;          ///< build a CnnHeadingEstimator from cnn_heading
   CnnHeadingConfig cnn_heading;
@@ -70,6 +76,9 @@ struct FrameResult {
   bool measurement_accepted = false;          ///< the filter took it (not gated out)
   /// The box was tracked but not used (unconfirmed for measurement_max_unconfirmed_s).
   bool measurement_withheld = false;
+  /// The box was tracked and steers the gimbal, but is cut by the image border
+  /// (measurement_border_px) and was not given to the filter.
+  bool measurement_clipped = false;
   std::optional<HeadingMeasurement> heading_cnn;
   std::optional<HeadingMeasurement> heading_velocity;
   bool filter_initialised = false;
