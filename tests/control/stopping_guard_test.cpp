@@ -408,13 +408,16 @@ TEST(MapErrorBound, FieldOverstatesTrueClearanceByAtMostTheBound) {
     for (int trial = 0; trial < 24; ++trial) {
       // Obstacles at random sub-voxel offsets: trunks, wires along x, tiny spheres.
       const Eigen::Vector3d off(u01(rng) * res, u01(rng) * res, u01(rng) * res);
-      Primitive shape;
-      switch (trial % 3) {
-        case 0: shape = Cylinder{Eigen::Vector2d(off.x(), off.y()), 0.15, -6, 6}; break;
-        case 1: shape = Capsule{Eigen::Vector3d(-6, off.y(), off.z()),
-                                Eigen::Vector3d(6, off.y(), off.z()), 0.02}; break;
-        default: shape = Sphere{off, 0.01}; break;
-      }
+      // Built in one expression: a default-constructed variant assigned in a switch made
+      // GCC 12 warn -Wmaybe-uninitialized (a false positive) on every build.
+      const Primitive shape = [&]() -> Primitive {
+        switch (trial % 3) {
+          case 0: return Cylinder{Eigen::Vector2d(off.x(), off.y()), 0.15, -6, 6};
+          case 1: return Capsule{Eigen::Vector3d(-6, off.y(), off.z()),
+                                 Eigen::Vector3d(6, off.y(), off.z()), 0.02};
+          default: return Sphere{off, 0.01};
+        }
+      }();
       const mapping::GridSpec spec =
           gridSpec(res, Eigen::Vector3d(-6, -6, -6), Eigen::Vector3d(12, 12, 12));
       MarkedMap m(spec, {shape});
