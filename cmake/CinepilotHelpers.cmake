@@ -31,6 +31,15 @@ if(CINEPILOT_SANITIZER_FLAGS AND NOT CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   message(FATAL_ERROR "CINEPILOT_SANITIZE needs GCC or Clang (have ${CMAKE_CXX_COMPILER_ID})")
 endif()
 unset(_cinepilot_sanitize)
+
+# CINEPILOT_TEST_TIMEOUT_SCALE multiplies every test's ctest TIMEOUT (tools/check_sanitizers.sh
+# --timeout-scale: the instrumented builds run the simulator several times slower). ctest's own
+# --timeout cannot do it: it only sets the limit of tests without a TIMEOUT property, and every
+# cinepilot test has one. Applied by cinepilot_add_test and cinepilot_scale_test_timeouts.
+set(CINEPILOT_TEST_TIMEOUT_SCALE 1 CACHE STRING "Multiplier (integer >= 1) for every test's TIMEOUT")
+if(NOT CINEPILOT_TEST_TIMEOUT_SCALE MATCHES "^[1-9][0-9]*$")
+  message(FATAL_ERROR "CINEPILOT_TEST_TIMEOUT_SCALE='${CINEPILOT_TEST_TIMEOUT_SCALE}': use an integer >= 1")
+endif()
 if(CINEPILOT_BUILD_FUZZERS AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "CINEPILOT_BUILD_FUZZERS needs Clang (libFuzzer): CC=clang-14 CXX=clang++-14")
 endif()
@@ -80,10 +89,28 @@ function(cinepilot_add_test module name)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
+  math(EXPR ARG_TIMEOUT "${ARG_TIMEOUT} * ${CINEPILOT_TEST_TIMEOUT_SCALE}")
   gtest_discover_tests(${target}
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
     PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${module};${ARG_LABELS}"
     DISCOVERY_TIMEOUT 60)
+endfunction()
+
+# cinepilot_scale_test_timeouts(): multiplies the TIMEOUT of the tests that add_test() defined in
+# the current directory by CINEPILOT_TEST_TIMEOUT_SCALE (cinepilot_add_test scales its own).
+# Call it at the end of every tests/ CMakeLists.txt that uses add_test.
+function(cinepilot_scale_test_timeouts)
+  if(CINEPILOT_TEST_TIMEOUT_SCALE EQUAL 1)
+    return()
+  endif()
+  get_property(tests DIRECTORY PROPERTY TESTS)
+  foreach(t IN LISTS tests)
+    get_test_property(${t} TIMEOUT timeout)
+    if(timeout)
+      math(EXPR timeout "${timeout} * ${CINEPILOT_TEST_TIMEOUT_SCALE}")
+      set_tests_properties(${t} PROPERTIES TIMEOUT ${timeout})
+    endif()
+  endforeach()
 endfunction()
 
 # Adds a subdirectory only if it has a CMakeLists.txt, so modules can land one at a time.

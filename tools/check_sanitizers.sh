@@ -11,6 +11,9 @@
 #   --no-app           never fly
 #   -j, --jobs N       build and test parallelism (default: nproc)
 #   --ctest ARGS       extra arguments for ctest, one string (e.g. "-R Distance")
+#   --timeout-scale N  multiply every test's ctest TIMEOUT by N (integer, default 1): the
+#                      simulator runs several times slower instrumented, TSan most. ctest's own
+#                      --timeout does not do this (it only applies to tests without a TIMEOUT)
 # A full run of both on 2 cores takes a long time (every module under two instrumented builds).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -21,6 +24,7 @@ labels=()
 app="auto"
 jobs="$(nproc)"
 ctest_extra=""
+timeout_scale=1
 while [ $# -gt 0 ]; do
   case "$1" in
     address|asan) which_san="address" ;;
@@ -32,11 +36,15 @@ while [ $# -gt 0 ]; do
     -j|--jobs) jobs="$2"; shift ;;
     -j[0-9]*) jobs="${1#-j}" ;;
     --ctest) ctest_extra="$2"; shift ;;
-    -h|--help) sed -n '2,15p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --timeout-scale) timeout_scale="$2"; shift ;;
+    -h|--help) sed -n '2,18p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "check_sanitizers.sh: unknown argument '$1' (try --help)" >&2; exit 2 ;;
   esac
   shift
 done
+if ! [[ "$timeout_scale" =~ ^[1-9][0-9]*$ ]]; then
+  echo "check_sanitizers.sh: --timeout-scale '$timeout_scale': use an integer >= 1" >&2; exit 2
+fi
 if [ "$app" = "auto" ]; then
   if [ "${#labels[@]}" -gt 0 ]; then app="no"; else app="yes"; fi
 fi
@@ -70,7 +78,8 @@ run_one() {
   fi
   cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
     -DCINEPILOT_SANITIZE="$san" -DCINEPILOT_BUILD_TESTS=ON -DCINEPILOT_BUILD_BENCHMARKS=OFF \
-    -DCINEPILOT_BUILD_APP=ON "${launcher[@]}" >/dev/null
+    -DCINEPILOT_BUILD_APP=ON -DCINEPILOT_TEST_TIMEOUT_SCALE="$timeout_scale" \
+    "${launcher[@]}" >/dev/null
 
   local targets=()
   if [ "${#labels[@]}" -gt 0 ]; then

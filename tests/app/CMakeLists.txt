@@ -39,3 +39,6 @@ if(TARGET cinepilot)
     CINEPILOT_EXE="$<TARGET_FILE:cinepilot>" CINEPILOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(app_bad_input_probe_test cinepilot)
 endif()
+
+# Sanitizer builds: CINEPILOT_TEST_TIMEOUT_SCALE (cmake/CinepilotHelpers.cmake).
+cinepilot_scale_test_timeouts()

@@ -160,7 +160,9 @@ std::string writeClassicPcap(const std::string& name, const std::vector<Bytes>& 
     f.insert(f.end(), frame.begin(), frame.begin() + caplen);
     usec += 1327;
   }
-  if (cut_last_record) f.resize(f.size() - 100);
+  // erase, not resize(size() - 100): GCC 12 with -fsanitize=address,undefined cannot see that
+  // the file is longer than 100 bytes and warns (-Wstringop-overflow) about resize's zero-fill.
+  if (cut_last_record) f.erase(f.end() - 100, f.end());
   const std::string path = ::testing::TempDir() + "/" + name;
   std::ofstream(path, std::ios::binary)
       .write(reinterpret_cast<const char*>(f.data()), static_cast<std::streamsize>(f.size()));

@@ -13,3 +13,6 @@ if(TARGET cinepilot)
   # 77: run_eval.sh found no numpy/matplotlib for /usr/bin/python3.
   set_tests_properties(Eval.Quick PROPERTIES LABELS "eval" TIMEOUT 600 SKIP_RETURN_CODE 77)
 endif()
+
+# Sanitizer builds: CINEPILOT_TEST_TIMEOUT_SCALE (cmake/CinepilotHelpers.cmake).
+cinepilot_scale_test_timeouts()

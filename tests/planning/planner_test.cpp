@@ -476,7 +476,7 @@ double referenceCost(const PlannerConfig& base, const Eigen::Vector3d& start,
   PlanInputs in;
   EXPECT_FALSE(planner.prepare(start, forecast, shot, field, nullptr, &in));
   const int n = c.n;
-  for (const Eigen::Vector3d dir :
+  for (const Eigen::Vector3d& dir :
        {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(-1, 0, 0), Eigen::Vector3d(0, 1, 0),
         Eigen::Vector3d(0, -1, 0), Eigen::Vector3d(0, 0, 1)}) {
     for (double h : {2.0, 4.0, 8.0}) {

@@ -55,3 +55,6 @@ if(TARGET cinepilot AND EXISTS /usr/bin/python3)
   set_tests_properties(Record.RealCameraInfoAndReplay PROPERTIES LABELS "record;app"
     SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()
+
+# Sanitizer builds: CINEPILOT_TEST_TIMEOUT_SCALE (cmake/CinepilotHelpers.cmake).
+cinepilot_scale_test_timeouts()

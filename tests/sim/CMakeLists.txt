@@ -15,3 +15,6 @@ if(TARGET cinepilot)
   set_tests_properties(Sim.DnnClosedLoop PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600
                        LABELS "sim;app;vision")
 endif()
+
+# Sanitizer builds: CINEPILOT_TEST_TIMEOUT_SCALE (cmake/CinepilotHelpers.cmake).
+cinepilot_scale_test_timeouts()

@@ -30,3 +30,6 @@ if(TARGET cinepilot)
   set_tests_properties(Vision.OcclusionClosedLoop PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77
                        LABELS "vision;app")
 endif()
+
+# Sanitizer builds: CINEPILOT_TEST_TIMEOUT_SCALE (cmake/CinepilotHelpers.cmake).
+cinepilot_scale_test_timeouts()
