@@ -168,7 +168,17 @@ void VideoFrameSource::openVideoFile(const std::string& path) {
   if (!isRegularFile(path)) {
     throw std::invalid_argument("camera source '" + uri_ + "': no such file");
   }
-  if (!cap_.open(path, cv::CAP_FFMPEG) && !cap_.open(path, cv::CAP_ANY)) {
+  // FFmpeg first, then OpenCV's other file backends in CAP_ANY's order, except GPHOTO2: it reads
+  // no file (it takes the path as a camera name and runs libgphoto2's camera autodetection over
+  // every USB device), and that autodetection leaks libusb's device lists from a libgphoto2_port
+  // plugin unloaded before exit, so LeakSanitizer cannot even name it for a suppression (a
+  // garbage file under ASan, BadInput.EveryCaseExitsTwoWithOneLineBeforeAnyWork).
+  bool opened = cap_.open(path, cv::CAP_FFMPEG);
+  for (const cv::VideoCaptureAPIs api : cv::videoio_registry::getStreamBackends()) {
+    if (opened) break;
+    if (api != cv::CAP_FFMPEG && api != cv::CAP_GPHOTO2) opened = cap_.open(path, api);
+  }
+  if (!opened) {
     throw std::runtime_error("camera source '" + uri_ + "': OpenCV cannot open the video");
   }
   const double container_fps = cap_.get(cv::CAP_PROP_FPS);

@@ -499,6 +499,28 @@ TEST(VideoFrameSourceTest, BadUrisAreClearErrorsAtConstruction) {
   EXPECT_THROW(makeFrameSource(missing, SourceOptions{}, 10.0), std::invalid_argument);
 }
 
+// A file no backend reads is a runtime_error naming the URI. The fallback after FFmpeg skips
+// OpenCV's GPHOTO2 backend (a USB camera autodetection, not a file reader), whose libgphoto2
+// leaks libusb device lists: under tools/check_sanitizers.sh address this test fails at exit
+// with LeakSanitizer's report when the fallback is plain CAP_ANY.
+TEST(VideoFrameSourceTest, UnreadableVideoFileIsAnErrorWithoutTheUsbCameraProbe) {
+  TempDir dir("garbage");
+  const std::string path = dir.file("garbage.bin");
+  {
+    std::mt19937 rng(12);
+    std::string bytes(4096, '\0');
+    for (char& c : bytes) c = static_cast<char>(rng() & 0xff);
+    std::ofstream(path, std::ios::binary) << bytes;
+  }
+  try {
+    VideoFrameSource s("file:" + path, SourceOptions{}, 0.0);
+    ADD_FAILURE() << "opened 4 KiB of random bytes as a video";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot open the video"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+}
+
 TEST(VideoFrameSourceTest, GStreamerPipelineIsLive) {
   const std::string uri =
       "gst:videotestsrc num-buffers=3 ! video/x-raw,width=64,height=48 ! videoconvert ! "

@@ -60,6 +60,12 @@ fs::path tempDir() {
 }
 
 bool sameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+// memcmp of n bytes; n == 0 is equal without the call: an empty vector's data() may be null,
+// and memcmp with a null pointer is undefined even for 0 bytes (UBSan "null pointer passed as
+// argument 1" on the sample's scan 2, which has no per-point times).
+bool sameBytes(const void* a, const void* b, std::size_t n) {
+  return n == 0 || std::memcmp(a, b, n) == 0;
+}
 
 #define EXPECT_BITS(a, b) EXPECT_TRUE(sameBits((a), (b))) << #a " = " << (a) << " vs " << (b)
 
@@ -170,13 +176,13 @@ TEST(BagRoundTrip, EveryFieldComesBackBitExact) {
     EXPECT_EQ(b->sequence, a.sequence);
     EXPECT_EQ(b->source_packets, a.source_packets);
     ASSERT_EQ(b->points_L.size(), a.points_L.size());
-    EXPECT_EQ(0, std::memcmp(b->points_L.data(), a.points_L.data(), a.points_L.size() * 12));
+    EXPECT_TRUE(sameBytes(b->points_L.data(), a.points_L.data(), a.points_L.size() * 12));
     EXPECT_EQ(b->is_hit, a.is_hit);
     EXPECT_EQ(b->ring, a.ring);
     EXPECT_EQ(b->intensity, a.intensity);
     ASSERT_EQ(b->time_offset_s.size(), a.time_offset_s.size());
-    EXPECT_EQ(0, std::memcmp(b->time_offset_s.data(), a.time_offset_s.data(),
-                             a.time_offset_s.size() * sizeof(float)));
+    EXPECT_TRUE(sameBytes(b->time_offset_s.data(), a.time_offset_s.data(),
+                          a.time_offset_s.size() * sizeof(float)));
   }
   EXPECT_FALSE(scans->next(0).has_value());
   EXPECT_TRUE(scans->exhausted());

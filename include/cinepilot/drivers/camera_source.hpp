@@ -6,7 +6,8 @@
 ///   v4l2:/dev/video0                    live, cv::VideoCapture with CAP_V4L2
 ///   gst:PIPELINE                        live, CAP_GSTREAMER; PIPELINE must end in `appsink`
 ///                                       (e.g. `gst:v4l2src ! videoconvert ! appsink`)
-///   file:clip.mp4                       not live, CAP_FFMPEG (CAP_ANY if FFmpeg refuses it)
+///   file:clip.mp4                       not live, CAP_FFMPEG (if FFmpeg refuses it, CAP_ANY's
+///                                       other file backends except GPHOTO2, a USB camera probe)
 ///   file:img/%06d.jpg                   not live, an image sequence (printf pattern, one %d)
 ///
 /// Timestamps (pipeline clock, SourceOptions::origin):
