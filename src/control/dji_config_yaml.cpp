@@ -5,6 +5,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "cinepilot/core/config_fields.hpp"
+
 #include "cinepilot/control/dji_vehicle.hpp"
 
 namespace cinepilot::control {
@@ -94,7 +96,7 @@ const config::Fields<DjiConfig>& djiConfigFields() {
 DjiConfig djiConfigFromYaml(const std::string& yaml_text, const DjiConfig& base) {
   YAML::Node root;
   try {
-    root = YAML::Load(yaml_text);
+    root = config::loadYamlDocument(yaml_text);
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(std::string("dji: malformed YAML: ") + e.what());
   }

@@ -14,6 +14,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <yaml-cpp/eventhandler.h>
+#include <yaml-cpp/mark.h>
 #include <yaml-cpp/yaml.h>
 
 namespace cinepilot::config {
@@ -613,6 +615,73 @@ std::string readTextFile(const std::string& path, const std::string& what, std::
   if (text.find('\0') != std::string::npos)
     failRead("binary data (NUL bytes), not a YAML text file");
   return text;
+}
+
+namespace {
+
+// Counts the parse events of one document and stops the parser (by throwing from inside it)
+// once there are more nodes than the bound. Records where the document starts.
+class BoundedEventCounter : public YAML::EventHandler {
+ public:
+  explicit BoundedEventCounter(std::size_t max_nodes) : max_nodes_(max_nodes) {}
+  YAML::Mark start;
+
+  void OnDocumentStart(const YAML::Mark& mark) override { start = mark; }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark& mark, YAML::anchor_t) override { count(mark); }
+  void OnAlias(const YAML::Mark& mark, YAML::anchor_t) override { count(mark); }
+  void OnScalar(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                const std::string&) override {
+    count(mark);
+  }
+  void OnSequenceStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                       YAML::EmitterStyle::value) override {
+    count(mark);
+  }
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                  YAML::EmitterStyle::value) override {
+    count(mark);
+  }
+  void OnMapEnd() override {}
+
+ private:
+  void count(const YAML::Mark& mark) {
+    if (++nodes_ > max_nodes_)
+      throw YAML::ParserException(mark, "more than " + std::to_string(max_nodes_) +
+                                            " YAML nodes in one document");
+  }
+  std::size_t max_nodes_;
+  std::size_t nodes_ = 0;
+};
+
+}  // namespace
+
+YAML::Node loadYamlDocument(const std::string& text, std::size_t max_nodes) {
+  // First pass, events only: at most two documents are asked for, so LoadAll's endless loop
+  // cannot start, and the node bound holds inside each.
+  {
+    std::istringstream in(text);
+    YAML::Parser parser(in);
+    BoundedEventCounter first(max_nodes);
+    if (!parser.HandleNextDocument(first)) return YAML::Node();  // empty, or comments only
+    BoundedEventCounter second(max_nodes);
+    if (parser.HandleNextDocument(second)) {
+      // A second document begins with `---`. Anything else is a token the parser could not
+      // place (it yields a null "document" for it without consuming it, endlessly in LoadAll).
+      const auto at = static_cast<std::size_t>(std::max(0, second.start.pos));
+      if (text.compare(at, 3, "---") != 0) {
+        const std::string token = at < text.size() ? std::string(1, text[at]) : "end of text";
+        throw YAML::ParserException(second.start, "unexpected '" + token +
+                                                       "' that the YAML parser cannot place");
+      }
+      throw YAML::ParserException(second.start,
+                                  "a second YAML document starts here (after ---); the file "
+                                  "must hold one");
+    }
+  }
+  // The text is one well-formed document of bounded size: build its nodes.
+  return YAML::Load(text);
 }
 
 }  // namespace cinepilot::config

@@ -7,6 +7,8 @@
 #include <vector>
 
 #include <yaml-cpp/yaml.h>
+
+#include "cinepilot/core/config_fields.hpp"
 #include <opencv2/core/persistence.hpp>
 
 #include "cinepilot/drivers/camera_calibration.hpp"
@@ -68,7 +70,7 @@ CameraCalibration cameraCalibrationFromYaml(const std::string& camera_section_ya
   CameraCalibration c = base;
   YAML::Node node;
   try {
-    node = YAML::Load(camera_section_yaml);
+    node = config::loadYamlDocument(camera_section_yaml);
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(std::string("camera config: malformed YAML: ") + e.what());
   }

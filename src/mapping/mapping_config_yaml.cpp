@@ -8,6 +8,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "cinepilot/core/config_fields.hpp"
+
 #include "cinepilot/mapping/mapping_config.hpp"
 
 namespace cinepilot::mapping {
@@ -96,7 +98,7 @@ MappingConfig mappingConfigFromYaml(const YAML::Node& node) {
 MappingConfig mappingConfigFromYamlString(const std::string& yaml_text) {
   YAML::Node root;
   try {
-    root = YAML::Load(yaml_text);
+    root = config::loadYamlDocument(yaml_text);
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(std::string("mapping config: malformed YAML: ") + e.what());
   }

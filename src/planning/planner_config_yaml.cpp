@@ -8,6 +8,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "cinepilot/core/config_fields.hpp"
+
 namespace cinepilot::planning {
 namespace {
 
@@ -129,7 +131,7 @@ const config::Fields<PlannerConfig>& plannerConfigFields() {
 PlannerConfig plannerConfigFromYaml(const std::string& yaml_text, const PlannerConfig& base) {
   YAML::Node root;
   try {
-    root = YAML::Load(yaml_text);
+    root = config::loadYamlDocument(yaml_text);
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(std::string("planner config: malformed YAML: ") + e.what());
   }

@@ -3,6 +3,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "cinepilot/core/config_fields.hpp"
+
 #include "cinepilot/record/bag_replay.hpp"
 
 namespace cinepilot::record {
@@ -96,7 +98,7 @@ const config::Fields<ReplayConfig>& replayConfigFields() {
 ReplayConfig replayConfigFromYaml(const std::string& yaml_text, const ReplayConfig& base) {
   YAML::Node root;
   try {
-    root = YAML::Load(yaml_text);
+    root = config::loadYamlDocument(yaml_text);
   } catch (const YAML::Exception& e) {
     throw bad(std::string("not YAML: ") + e.what());
   }

@@ -9,6 +9,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "cinepilot/core/config_fields.hpp"
+
 #include "cinepilot/planning/planner_config_yaml.hpp"
 
 namespace cinepilot::runtime {
@@ -191,12 +193,8 @@ std::optional<std::string> checkAppConfig(const AppConfig& c) {
 AppConfig parseAppConfig(const std::string& yaml_text) {
   YAML::Node doc;
   try {
-    // A second document (after `---`) would be ignored silently by YAML::Load.
-    const std::vector<YAML::Node> docs = YAML::LoadAll(yaml_text);
-    if (docs.size() > 1)
-      throw std::invalid_argument("config: " + std::to_string(docs.size()) +
-                                  " YAML documents (separated by ---); a config file holds one");
-    if (!docs.empty()) doc = docs.front();
+    // One document, bounded (a second one, after `---`, is refused; config_fields.hpp).
+    doc = config::loadYamlDocument(yaml_text);
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(std::string("malformed YAML: ") + e.what());
   }

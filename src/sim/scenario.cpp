@@ -8,6 +8,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "cinepilot/core/config_fields.hpp"
+
 namespace cinepilot::sim {
 namespace {
 
@@ -388,12 +390,8 @@ Scenario parseRoot(const YAML::Node& root) {
 
 YAML::Node parseYaml(const std::string& text) {
   try {
-    // A second document (after `---`) would be ignored silently by YAML::Load.
-    const std::vector<YAML::Node> docs = YAML::LoadAll(text);
-    if (docs.size() > 1)
-      throw std::invalid_argument(std::to_string(docs.size()) +
-                                  " YAML documents (separated by ---); a scenario file holds one");
-    return docs.empty() ? YAML::Node() : docs.front();
+    // One document, bounded (a second one, after `---`, is refused; config_fields.hpp).
+    return config::loadYamlDocument(text);
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument("YAML syntax error at line " + std::to_string(e.mark.line + 1) +
                                 ", column " + std::to_string(e.mark.column + 1) + ": " + e.msg);

@@ -7,6 +7,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "cinepilot/core/config_fields.hpp"
+
 #include "cinepilot/vision/actor_localizer.hpp"
 
 namespace cinepilot::vision {
@@ -394,7 +396,7 @@ VisionConfig parseNode(const YAML::Node& doc, const VisionConfig& base) {
 VisionConfig parseVisionConfig(const std::string& yaml_text, const VisionConfig& base) {
   YAML::Node doc;
   try {
-    doc = YAML::Load(yaml_text);
+    doc = config::loadYamlDocument(yaml_text);
   } catch (const YAML::Exception& e) {
     throw std::invalid_argument(std::string("vision: malformed YAML: ") + e.what());
   }

@@ -333,7 +333,12 @@ std::vector<Case> cases() {
       {"YAML syntax error", "planner: {n: [1,\n", "YAML"},
       {"tab indentation", "runtime:\n\tsim_step_s: 0.01\n", "cfg_tab"},
       {"comments only", "# nothing here\n", "empty"},
-      {"two YAML documents", "runtime: {sim_step_s: 0.01}\n---\nplanner: {n: 10}\n", "2 YAML documents"},
+      {"two YAML documents", "runtime: {sim_step_s: 0.01}\n---\nplanner: {n: 10}\n",
+       "second YAML document"},
+      // yaml-cpp 0.7's LoadAll never returned on these (fuzz_app_config); Load read them as empty.
+      {"a stray comma", ",\n", "cannot place"},
+      {"a stray comma after the document end", "runtime: {sim_step_s: 0.01}\n...\n,\n",
+       "cannot place"},
       {"alias expansion (billion laughs)",
        "camera: {a: &a [1,1,1,1,1,1,1,1,1,1], b: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a,*a], c: &c "
        "[*b,*b,*b,*b,*b,*b,*b,*b,*b,*b], d: [*c,*c,*c,*c,*c,*c,*c,*c,*c,*c]}\n",
@@ -404,7 +409,8 @@ std::vector<Case> cases() {
       {"actor speed 0", "speed: 2.5", "speed: 0", "actor.speed"},
       {"shot type unknown", "type: left", "type: diagonal", "shot.type"},
       {"tab indentation", "  seed: 7", "\tseed: 7", "YAML"},
-      {"two YAML documents", "", "---\nduration: 20", "2 YAML documents"},
+      {"two YAML documents", "", "---\nduration: 20", "second YAML document"},
+      {"a stray comma after the document end", "", "...\n,", "cannot place"},
   };
   for (const Patch& pt : patches) {
     const std::string text = patched(pt.from, pt.to);

@@ -151,5 +151,64 @@ TEST(ConfigFields, PrintedYamlReadsBackToTheSameValues) {
       << md;
 }
 
+// loadYamlDocument: one bounded document for every loader (yaml-cpp 0.7's LoadAll never
+// returned on a stray ',' and YAML::Load read it as an empty file).
+std::string parseError(const std::string& text, std::size_t max_nodes = 1000000) {
+  try {
+    (void)loadYamlDocument(text, max_nodes);
+  } catch (const YAML::ParserException& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(LoadYamlDocument, OneDocumentReadsAsYamlLoadWould) {
+  const std::string text = "a: 1\nb: [2, 3]\nc: {d: x}\n";
+  const YAML::Node doc = loadYamlDocument(text);
+  ASSERT_TRUE(doc.IsMap());
+  EXPECT_EQ(doc["a"].as<int>(), 1);
+  EXPECT_EQ(doc["b"][1].as<int>(), 3);
+  EXPECT_EQ(doc["c"]["d"].as<std::string>(), "x");
+  // A document closed by `---` first or by `...` is still one document.
+  EXPECT_TRUE(loadYamlDocument("---\na: 1\n...\n").IsMap());
+  EXPECT_TRUE(loadYamlDocument("%YAML 1.2\n---\na: 1\n").IsMap());
+}
+
+TEST(LoadYamlDocument, EmptyTextAndCommentsAreANullDocument) {
+  EXPECT_TRUE(loadYamlDocument("").IsNull());
+  EXPECT_TRUE(loadYamlDocument("# only a comment\n\n").IsNull());
+}
+
+TEST(LoadYamlDocument, ASecondDocumentIsRefusedWithItsLine) {
+  const std::string e = parseError("a: 1\n---\nb: 2\n");
+  EXPECT_NE(e.find("second YAML document"), std::string::npos) << e;
+  EXPECT_NE(e.find("line 2"), std::string::npos) << e;
+}
+
+TEST(LoadYamlDocument, ATokenTheParserCannotPlaceIsAnErrorNotAHangOrAnEmptyFile) {
+  for (const std::string text : {",\n", "\n,\n", "a: 1\n...\n,\n", "a: 1\n...\n, b\n",
+                           // the shape of fuzz_app_config's input: a tag, then a stray ','
+                           "# size: [250]\n!, 500, 200]\n"}) {
+    const std::string e = parseError(text);
+    EXPECT_NE(e.find("unexpected ','"), std::string::npos) << "text: " << text << " error: " << e;
+  }
+  EXPECT_NE(parseError("a: 1\n...\n,\n").find("line 3"), std::string::npos);
+}
+
+TEST(LoadYamlDocument, TheNodeBoundStopsTheParser) {
+  std::string list = "[";
+  for (int i = 0; i < 50; ++i) list += "1, ";
+  list += "1]";
+  // 52 nodes: the sequence and its 51 numbers.
+  EXPECT_TRUE(parseError(list, 52).empty());
+  EXPECT_NE(parseError(list, 51).find("more than 51 YAML nodes"), std::string::npos);
+  const std::string e = parseError(list, 20);
+  EXPECT_NE(e.find("more than 20 YAML nodes"), std::string::npos) << e;
+}
+
+TEST(LoadYamlDocument, YamlCppSyntaxErrorsPassThrough) {
+  EXPECT_NE(parseError("a: [1,\n").find("line"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace cinepilot::config

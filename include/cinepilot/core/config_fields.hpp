@@ -157,6 +157,19 @@ const FieldInfo* findField(const std::vector<FieldInfo>& fields, const std::stri
 std::string readTextFile(const std::string& path, const std::string& what,
                          std::size_t max_bytes = 16u << 20);
 
+/// Parses `text` as one YAML document, for every loader instead of YAML::Load / YAML::LoadAll.
+/// yaml-cpp 0.7 (Debian 12) has two traps this avoids: YAML::LoadAll never returns on text
+/// its parser cannot place (a stray `,` at the start of a line: every call yields another
+/// null document without consuming the token, so it grows memory until killed; found by
+/// fuzz_app_config and fuzz_scenario), and YAML::Load returns a null node for that text, as
+/// if the file were empty. Here the document loop is bounded, and a parse that also stops
+/// after `max_nodes` nodes (a document of a few KiB never comes near the default).
+/// @return the document; a null node for empty text or text with only comments.
+/// @throws YAML::ParserException (with line and column, so each loader formats it as its
+///         other syntax errors): a second document (after `---`), a token the parser cannot
+///         place, more than `max_nodes` nodes, or any syntax error of yaml-cpp's own.
+YAML::Node loadYamlDocument(const std::string& text, std::size_t max_nodes = 1000000);
+
 /// Builds the field list of a struct S. References are obtained through accessors
 /// (`[](S& s) -> double& { return s.grid.resolution; }`) so nested members work.
 template <class S>
