@@ -141,6 +141,8 @@ std::optional<std::string> TrajectoryFollower::Config::validate() const {
     msg << "control.slide_speed_mps = " << slide_speed_mps << ": must be in [0, 5] m/s";
   } else if (!(slide_step_m > 0.0 && slide_step_m <= 5.0)) {
     msg << "control.slide_step_m = " << slide_step_m << ": must be in (0, 5] m";
+  } else if (!(slide_after_hold_s >= 0.0 && slide_after_hold_s <= 60.0)) {
+    msg << "control.slide_after_hold_s = " << slide_after_hold_s << ": must be in [0, 60] s";
   } else if (auto guard_error = guard.validate()) {
     return guard_error;
   } else {
@@ -158,7 +160,8 @@ std::string TrajectoryFollower::Config::toString() const {
     << " segment_samples=[" << min_segment_samples << ", " << max_segment_samples << "]"
     << " max_feedforward_speed_mps=" << max_feedforward_speed_mps
     << " braking_decel_mps2=" << braking_decel_mps2 << " braking_step_m=" << braking_step_m
-    << " slide_speed_mps=" << slide_speed_mps << " slide_step_m=" << slide_step_m << " "
+    << " slide_speed_mps=" << slide_speed_mps << " slide_step_m=" << slide_step_m
+    << " slide_after_hold_s=" << slide_after_hold_s << " "
     << guard.toString();
   return s.str();
 }
@@ -201,6 +204,7 @@ TrajectoryFollower::Result TrajectoryFollower::hold(FollowStatus status, double 
     if (finite(state.position_W)) hold_position_W_ = state.position_W;
     if (std::isfinite(state.yaw_rad)) hold_yaw_rad_ = wrapAngle(state.yaw_rad);
   }
+  if (!std::isfinite(held_since_s_) && std::isfinite(now_s)) held_since_s_ = now_s;
   Result r;
   r.status = status;
   r.setpoint_clearance_m = clearance_m;
@@ -275,16 +279,24 @@ TrajectoryFollower::Result TrajectoryFollower::update(double now_s, const Vehicl
   double clearance = kNaN;
   if (map != nullptr) {
     clearance = map->distance(sample.position_W);
-    if (!std::isfinite(clearance) || clearance < config_.safety_margin_m) {
-      return hold(FollowStatus::kHoldUnsafeSetpoint, now_s, state, clearance);
-    }
-    const FollowStatus path = checkPath(state.position_W, sample.position_W, *map);
-    if (path != FollowStatus::kTracking) {
-      return hold(path, now_s, state, clearance);
+    const FollowStatus refused =
+        !std::isfinite(clearance) || clearance < config_.safety_margin_m
+            ? FollowStatus::kHoldUnsafeSetpoint
+            : checkPath(state.position_W, sample.position_W, *map);
+    if (refused != FollowStatus::kTracking) {
+      // Held in place for slide_after_hold_s by a refused plan: slide out until a plan passes.
+      escaping_ = escaping_ || (std::isfinite(held_since_s_) &&
+                                now_s - held_since_s_ >= config_.slide_after_hold_s);
+      if (guard_on && escaping_) {
+        if (auto out = slideOut(now_s, state, sample, *map, clearance)) return *out;
+      }
+      return hold(refused, now_s, state, clearance);
     }
   }
 
   holding_ = false;
+  held_since_s_ = kNaN;
+  escaping_ = false;
   Result r;
   r.status = sample.past_end ? FollowStatus::kEndOfTrajectory : FollowStatus::kTracking;
   r.setpoint_clearance_m = clearance;
@@ -413,7 +425,7 @@ namespace cinepilot::control {
 
 bool TrajectoryFollower::slide(const VehicleState& state, const SignedDistanceField& map,
                                const Eigen::Vector3d& toward_W, bool inside,
-                               const Setpoint& planned, Setpoint* out) const {
+                               const Setpoint& planned, Setpoint* out, bool push_away) const {
   // Only from (near) rest: a moving vehicle's stop follows its velocity, and the brake sent
   // instead brings it to rest first. "Near" = the speed the vehicle can change within the
   // latency, below which the guard judges the stop by the commanded direction.
@@ -438,7 +450,7 @@ bool TrajectoryFollower::slide(const VehicleState& state, const SignedDistanceFi
   // A plan pointing straight at the obstacle has nothing to slide along: braking is the
   // answer (backing out alone would only oscillate against the plan's pull).
   if (along_norm < 0.1 * std::max(toward_W.norm(), 1e-9)) return false;
-  if (inside) dir += away;
+  if (inside && push_away) dir += away;
   if (dir.norm() < 1e-6) return false;
   dir.normalize();
   // The slide must pass the same guard as any motion (its stop, judged along `dir`) ...
@@ -464,6 +476,46 @@ bool TrajectoryFollower::slide(const VehicleState& state, const SignedDistanceFi
   sp.hold = false;
   *out = sp;
   return true;
+}
+
+std::optional<TrajectoryFollower::Result> TrajectoryFollower::slideOut(
+    double now_s, const VehicleState& state, const TrajectorySample& sample,
+    const SignedDistanceField& map, double setpoint_clearance_m) {
+  // A vehicle inside the guard's required clearance whose plan the gate refuses (the setpoint
+  // or the segment to it dips below the margin) would hold there for good when nothing it can
+  // see changes: e.g. hovering at start-up in a one-voxel layer of known free space above
+  // ground the LiDAR has not seen, where a plan 2 cm lower reads as "closer". The slide moves
+  // it along the plan's direction without the part into the obstacle, plus away from it,
+  // checked like the guard's own slide (never closer than the start, known free, its stop
+  // proven by the guard).
+  const double d_vehicle = map.distance(state.position_W);
+  if (!std::isfinite(d_vehicle) || d_vehicle >= guard_.requiredClearance()) return std::nullopt;
+  Setpoint planned;
+  planned.timestamp = now_s;
+  planned.position_W = sample.position_W;
+  planned.velocity_W = sample.velocity_W;
+  planned.yaw_rad = sample.has_yaw ? sample.yaw_rad : wrapAngle(state.yaw_rad);
+  planned.yaw_rate_radps = sample.has_yaw ? sample.yaw_rate_radps : 0.0;
+  planned.hold = false;
+  // Away from the obstacle first; if that leaves known free space (the layer is one voxel
+  // thick, unknown above and below), along the level set: the field must not drop either way.
+  Result r;
+  const Eigen::Vector3d toward = sample.position_W - state.position_W;
+  if (!slide(state, map, toward, true, planned, &r.setpoint, true) &&
+      !slide(state, map, toward, true, planned, &r.setpoint, false)) {
+    return std::nullopt;
+  }
+  holding_ = false;
+  r.status = FollowStatus::kGuardSlide;
+  r.setpoint_clearance_m = setpoint_clearance_m;
+  r.guard_map_clearance_m = d_vehicle;
+  ++stats_.guard_interventions;
+  ++stats_.guard_slides;
+  stats_.guard_min_map_clearance_m = std::min(stats_.guard_min_map_clearance_m, d_vehicle);
+  ++stats_.updates;
+  ++stats_.by_status[static_cast<std::size_t>(r.status)];
+  last_status_ = r.status;
+  return r;
 }
 
 }  // namespace cinepilot::control

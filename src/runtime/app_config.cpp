@@ -97,6 +97,11 @@ const config::Fields<control::TrajectoryFollower::Config>& controlConfigFields()
             "slide_step_m", [](C& c) -> double& { return c.slide_step_m; }, "m", leftOpen(0, 5),
             "how far ahead the slide's setpoint is placed and checked")
         .number(
+            "slide_after_hold_s", [](C& c) -> double& { return c.slide_after_hold_s; }, "s",
+            closed(0, 60),
+            "a vehicle inside the guard's clearance that the gate held this long slides out "
+            "along the plan until a plan passes")
+        .number(
             "min_segment_samples", [](C& c) -> int& { return c.min_segment_samples; }, "",
             closed(1, 1000), "fewest gate samples on the vehicle-to-setpoint segment")
         .number(

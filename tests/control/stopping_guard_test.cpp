@@ -762,5 +762,51 @@ TEST(GuardSlide, APlanStraightIntoAWallStillBrakes) {
   EXPECT_LT(std::abs(veh.p.y()), 1e-6);
 }
 
+// Known free space one voxel thick at start-up: a drone hovering at a voxel centre's height,
+// the LiDAR (+-15 deg) has not seen the ground below it nor the space above, so unknown space
+// (an obstacle to the gate) lies 1.0 m below and 1.1 m above. A held-out scenario started at
+// 4.5 m (a voxel centre) held at its start for the whole 80 s run: every plan dipped 2-3 cm
+// (its shot height), so each setpoint and segment read closer than the vehicle's own 1.0 m and
+// the gate held; the guard never ran, so its slide did not either.
+struct ThinLayer : SignedDistanceField {
+  double distance(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const override {
+    const double below = p.z() - 3.5, above = 5.6 - p.z();
+    if (gradient != nullptr) *gradient = Eigen::Vector3d(0, 0, below <= above ? 1.0 : -1.0);
+    return std::min(below, above);
+  }
+};
+
+TEST(GuardSlide, AVehicleInAOneVoxelLayerOfKnownSpaceIsNotHeldForGood) {
+  const ThinLayer layer;
+  TrajectoryFollower::Config cfg;
+  cfg.safety_margin_m = 1.0;  // the flight default (runtime)
+  TrajectoryFollower follower(cfg);
+  Vehicle veh;
+  veh.p = Eigen::Vector3d(0, 0, 4.5);
+  const double start_field = layer.distance(veh.p, nullptr);
+  double min_field = kInf;
+  Trajectory traj;
+  Eigen::Vector3d q0 = veh.p;
+  const double dt = cfg.period_s();
+  for (int k = 0; k < 500; ++k) {  // 10 s
+    const double t = k * dt;
+    if (k % 10 == 0) {  // the plan: towards a goal 20 m ahead and 3 cm lower
+      traj = lineTowards(veh.p, Eigen::Vector3d(veh.p.x() + 20, 0, 4.47), 3.0, t);
+      q0 = veh.p;
+    }
+    VehicleState s;
+    s.position_W = veh.p;
+    s.velocity_W = veh.v;
+    veh.apply(follower.update(t, s, &traj, &layer, &q0).setpoint);
+    veh.step(dt);
+    min_field = std::min(min_field, layer.distance(veh.p, nullptr));
+  }
+  EXPECT_GT(veh.p.x(), 2.0) << "holds " << follower.stats().holds() << ", slides "
+                            << follower.stats().count(FollowStatus::kGuardSlide);
+  EXPECT_GT(follower.stats().count(FollowStatus::kGuardSlide), 0u);
+  // Never deeper into the unknown than the start (each slide keeps the field >= its start).
+  EXPECT_GE(min_field, start_field - 0.02);
+}
+
 }  // namespace
 }  // namespace cinepilot::control

@@ -15,6 +15,7 @@
 
 #include <array>
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -126,6 +127,11 @@ TrajectorySample sampleTrajectory(const Trajectory& trajectory, double t_s,
 ///    1-Lipschitz field and that spacing the whole segment keeps at least half the required
 ///    clearance between samples.
 /// Non-finite distances count as unsafe.
+///    A vehicle inside the guard's required clearance that steps 2-3 have held in place for
+///    `slide_after_hold_s` slides out instead (the guard's slide with its inside rule: along the
+///    plan's direction without the part into the obstacle, away from it when that stays known
+///    free, never closer than the start, its stop proven; status kGuardSlide) on every tick the
+///    plan is refused, until one passes.
 /// 4. the braking governor (if on) cuts the speed toward the nearest obstacle ahead (with the
 ///    guard on, also to the fastest speed whose stop the guard proves when braking waits two
 ///    control periods: guardSpeedLimit);
@@ -183,6 +189,11 @@ class TrajectoryFollower {
     double slide_speed_mps = 0.5;
     /// [m] how far ahead the slide's setpoint is placed (and checked), in (0, 5].
     double slide_step_m = 0.5;
+    /// [s] a vehicle inside the guard's required clearance that the gate (steps 2-3) has held
+    /// in place this long slides out along the plan (the guard's slide, inside rule) on every
+    /// tick the gate refuses the plan, until a plan passes; in [0, 60]. Short holds are left
+    /// alone: the plan usually clears within a few ticks.
+    double slide_after_hold_s = 1.0;
 
     /// @return empty if valid, else a message naming the field, its value and the rule.
     std::optional<std::string> validate() const;
@@ -260,16 +271,28 @@ class TrajectoryFollower {
   bool guard(const VehicleState& state, const SignedDistanceField& map, Result* r);
   /// The guard's slide (kGuardSlide): true and `*out` set when the vehicle is nearly at rest
   /// and a slow move along `toward_W` without its part into the obstacle (plus away from it
-  /// when `inside` the required clearance) passes the guard and keeps the clearance.
+  /// when `inside` the required clearance and `push_away`) passes the guard and keeps the
+  /// clearance.
   bool slide(const VehicleState& state, const SignedDistanceField& map,
              const Eigen::Vector3d& toward_W, bool inside, const Setpoint& planned,
-             Setpoint* out) const;
+             Setpoint* out, bool push_away = true) const;
+
+  /// Steps 2-3 refused the plan while the vehicle is inside the guard's required clearance:
+  /// the guard's slide (inside rule) along the plan's direction instead of a hold, if it is
+  /// proven. Counted as a guard slide. @return the result, or nothing (hold as before).
+  std::optional<Result> slideOut(double now_s, const VehicleState& state,
+                                 const TrajectorySample& sample, const SignedDistanceField& map,
+                                 double setpoint_clearance_m);
 
   Config config_;
   StoppingGuard guard_;
   Stats stats_;
   FollowStatus last_status_ = FollowStatus::kHoldNoTrajectory;
   bool holding_ = false;
+  /// [s] when the current run of held ticks began (NaN while not holding).
+  double held_since_s_ = std::numeric_limits<double>::quiet_NaN();
+  /// Sliding out of a long hold (slide_after_hold_s) until a plan passes the gate.
+  bool escaping_ = false;
   Eigen::Vector3d hold_position_W_ = Eigen::Vector3d::Zero();
   double hold_yaw_rad_ = 0;
 };
