@@ -486,8 +486,7 @@ std::string printMarkdown(const std::vector<FieldInfo>& fields, const void* obje
                            : f.doc + " (another spelling of `" + fullKey(path, f.alias_of) + "`)";
     const bool plain = f.present && !f.present(object);
     os << "| " << key << " | " << (plain ? "" : "`") << cell(value) << (plain ? "" : "`") << " | "
-       << f.unit << " | " << cell(f.rule())
-       << " | " << cell(doc) << " |\n";
+       << f.unit << " | " << cell(f.rule()) << " | " << cell(doc) << " |\n";
   }
   return os.str();
 }
@@ -648,8 +647,8 @@ class BoundedEventCounter : public YAML::EventHandler {
  private:
   void count(const YAML::Mark& mark) {
     if (++nodes_ > max_nodes_)
-      throw YAML::ParserException(mark, "more than " + std::to_string(max_nodes_) +
-                                            " YAML nodes in one document");
+      throw YAML::ParserException(
+          mark, "more than " + std::to_string(max_nodes_) + " YAML nodes in one document");
   }
   std::size_t max_nodes_;
   std::size_t nodes_ = 0;
@@ -672,8 +671,8 @@ YAML::Node loadYamlDocument(const std::string& text, std::size_t max_nodes) {
       const auto at = static_cast<std::size_t>(std::max(0, second.start.pos));
       if (text.compare(at, 3, "---") != 0) {
         const std::string token = at < text.size() ? std::string(1, text[at]) : "end of text";
-        throw YAML::ParserException(second.start, "unexpected '" + token +
-                                                       "' that the YAML parser cannot place");
+        throw YAML::ParserException(second.start,
+                                    "unexpected '" + token + "' that the YAML parser cannot place");
       }
       throw YAML::ParserException(second.start,
                                   "a second YAML document starts here (after ---); the file "

@@ -187,8 +187,8 @@ TEST(LoadYamlDocument, ASecondDocumentIsRefusedWithItsLine) {
 
 TEST(LoadYamlDocument, ATokenTheParserCannotPlaceIsAnErrorNotAHangOrAnEmptyFile) {
   for (const std::string text : {",\n", "\n,\n", "a: 1\n...\n,\n", "a: 1\n...\n, b\n",
-                           // the shape of fuzz_app_config's input: a tag, then a stray ','
-                           "# size: [250]\n!, 500, 200]\n"}) {
+                                 // the shape of fuzz_app_config's input: a tag, then a stray ','
+                                 "# size: [250]\n!, 500, 200]\n"}) {
     const std::string e = parseError(text);
     EXPECT_NE(e.find("unexpected ','"), std::string::npos) << "text: " << text << " error: " << e;
   }
