@@ -156,13 +156,12 @@ std::string TrajectoryFollower::Config::toString() const {
   s << "control: rate_hz=" << rate_hz << " safety_margin_m=" << safety_margin_m
     << " stale_timeout_s=" << stale_timeout_s
     << " interpolation=" << (interpolation == Interpolation::kLinear ? "linear" : "cubic")
-    << " require_map=" << (require_map ? "true" : "false")
-    << " segment_samples=[" << min_segment_samples << ", " << max_segment_samples << "]"
+    << " require_map=" << (require_map ? "true" : "false") << " segment_samples=["
+    << min_segment_samples << ", " << max_segment_samples << "]"
     << " max_feedforward_speed_mps=" << max_feedforward_speed_mps
     << " braking_decel_mps2=" << braking_decel_mps2 << " braking_step_m=" << braking_step_m
     << " slide_speed_mps=" << slide_speed_mps << " slide_step_m=" << slide_step_m
-    << " slide_after_hold_s=" << slide_after_hold_s << " "
-    << guard.toString();
+    << " slide_after_hold_s=" << slide_after_hold_s << " " << guard.toString();
   return s.str();
 }
 
@@ -279,10 +278,9 @@ TrajectoryFollower::Result TrajectoryFollower::update(double now_s, const Vehicl
   double clearance = kNaN;
   if (map != nullptr) {
     clearance = map->distance(sample.position_W);
-    const FollowStatus refused =
-        !std::isfinite(clearance) || clearance < config_.safety_margin_m
-            ? FollowStatus::kHoldUnsafeSetpoint
-            : checkPath(state.position_W, sample.position_W, *map);
+    const FollowStatus refused = !std::isfinite(clearance) || clearance < config_.safety_margin_m
+                                     ? FollowStatus::kHoldUnsafeSetpoint
+                                     : checkPath(state.position_W, sample.position_W, *map);
     if (refused != FollowStatus::kTracking) {
       // Held in place for slide_after_hold_s by a refused plan: slide out until a plan passes.
       escaping_ = escaping_ || (std::isfinite(held_since_s_) &&

@@ -274,8 +274,8 @@ class TrajectoryFollower {
   /// when `inside` the required clearance and `push_away`) passes the guard and keeps the
   /// clearance.
   bool slide(const VehicleState& state, const SignedDistanceField& map,
-             const Eigen::Vector3d& toward_W, bool inside, const Setpoint& planned,
-             Setpoint* out, bool push_away = true) const;
+             const Eigen::Vector3d& toward_W, bool inside, const Setpoint& planned, Setpoint* out,
+             bool push_away = true) const;
 
   /// Steps 2-3 refused the plan while the vehicle is inside the guard's required clearance:
   /// the guard's slide (inside rule) along the plan's direction instead of a hold, if it is
