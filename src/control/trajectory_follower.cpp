@@ -282,10 +282,11 @@ TrajectoryFollower::Result TrajectoryFollower::update(double now_s, const Vehicl
                                      ? FollowStatus::kHoldUnsafeSetpoint
                                      : checkPath(state.position_W, sample.position_W, *map);
     if (refused != FollowStatus::kTracking) {
-      // Held in place for slide_after_hold_s by a refused plan: slide out until a plan passes.
-      escaping_ = escaping_ || (std::isfinite(held_since_s_) &&
-                                now_s - held_since_s_ >= config_.slide_after_hold_s);
-      if (guard_on && escaping_) {
+      // Held in place for slide_after_hold_s by a refused plan: slide out until a plan passes
+      // (a slide is not a hold, and only a tracked plan ends the run of held ticks).
+      const bool held_long =
+          std::isfinite(held_since_s_) && now_s - held_since_s_ >= config_.slide_after_hold_s;
+      if (guard_on && held_long) {
         if (auto out = slideOut(now_s, state, sample, *map, clearance)) return *out;
       }
       return hold(refused, now_s, state, clearance);
@@ -294,21 +295,15 @@ TrajectoryFollower::Result TrajectoryFollower::update(double now_s, const Vehicl
 
   holding_ = false;
   held_since_s_ = kNaN;
-  escaping_ = false;
   Result r;
   r.status = sample.past_end ? FollowStatus::kEndOfTrajectory : FollowStatus::kTracking;
   r.setpoint_clearance_m = clearance;
-  r.setpoint.timestamp = now_s;
-  r.setpoint.hold = false;
-  r.setpoint.position_W = sample.position_W;
-  r.setpoint.velocity_W = sample.velocity_W;
+  r.setpoint = plannedSetpoint(now_s, state, sample);
   const double speed = r.setpoint.velocity_W.norm();
   if (speed > config_.max_feedforward_speed_mps) {
     r.setpoint.velocity_W *= config_.max_feedforward_speed_mps / speed;
   }
   if (map != nullptr && config_.braking_decel_mps2 > 0) limitForBraking(state, *map, &r.setpoint);
-  r.setpoint.yaw_rad = sample.has_yaw ? sample.yaw_rad : wrapAngle(state.yaw_rad);
-  r.setpoint.yaw_rate_radps = sample.has_yaw ? sample.yaw_rate_radps : 0.0;
   r.guard_map_clearance_m = kNaN;
   if (guard_on) guard(state, *map, &r);
   ++stats_.updates;
@@ -476,6 +471,18 @@ bool TrajectoryFollower::slide(const VehicleState& state, const SignedDistanceFi
   return true;
 }
 
+Setpoint TrajectoryFollower::plannedSetpoint(double now_s, const VehicleState& state,
+                                             const TrajectorySample& sample) {
+  Setpoint sp;
+  sp.timestamp = now_s;
+  sp.hold = false;
+  sp.position_W = sample.position_W;
+  sp.velocity_W = sample.velocity_W;
+  sp.yaw_rad = sample.has_yaw ? sample.yaw_rad : wrapAngle(state.yaw_rad);
+  sp.yaw_rate_radps = sample.has_yaw ? sample.yaw_rate_radps : 0.0;
+  return sp;
+}
+
 std::optional<TrajectoryFollower::Result> TrajectoryFollower::slideOut(
     double now_s, const VehicleState& state, const TrajectorySample& sample,
     const SignedDistanceField& map, double setpoint_clearance_m) {
@@ -488,13 +495,7 @@ std::optional<TrajectoryFollower::Result> TrajectoryFollower::slideOut(
   // proven by the guard).
   const double d_vehicle = map.distance(state.position_W);
   if (!std::isfinite(d_vehicle) || d_vehicle >= guard_.requiredClearance()) return std::nullopt;
-  Setpoint planned;
-  planned.timestamp = now_s;
-  planned.position_W = sample.position_W;
-  planned.velocity_W = sample.velocity_W;
-  planned.yaw_rad = sample.has_yaw ? sample.yaw_rad : wrapAngle(state.yaw_rad);
-  planned.yaw_rate_radps = sample.has_yaw ? sample.yaw_rate_radps : 0.0;
-  planned.hold = false;
+  const Setpoint planned = plannedSetpoint(now_s, state, sample);
   // Away from the obstacle first; if that leaves known free space (the layer is one voxel
   // thick, unknown above and below), along the level set: the field must not drop either way.
   Result r;

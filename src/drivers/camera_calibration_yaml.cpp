@@ -7,10 +7,9 @@
 #include <vector>
 
 #include <yaml-cpp/yaml.h>
-
-#include "cinepilot/core/config_fields.hpp"
 #include <opencv2/core/persistence.hpp>
 
+#include "cinepilot/core/config_fields.hpp"
 #include "cinepilot/drivers/camera_calibration.hpp"
 
 namespace cinepilot::drivers {

@@ -280,6 +280,9 @@ class TrajectoryFollower {
   /// Steps 2-3 refused the plan while the vehicle is inside the guard's required clearance:
   /// the guard's slide (inside rule) along the plan's direction instead of a hold, if it is
   /// proven. Counted as a guard slide. @return the result, or nothing (hold as before).
+  /// The trajectory sample as a setpoint: position, velocity, its yaw (or the vehicle's).
+  static Setpoint plannedSetpoint(double now_s, const VehicleState& state,
+                                  const TrajectorySample& sample);
   std::optional<Result> slideOut(double now_s, const VehicleState& state,
                                  const TrajectorySample& sample, const SignedDistanceField& map,
                                  double setpoint_clearance_m);
@@ -289,10 +292,8 @@ class TrajectoryFollower {
   Stats stats_;
   FollowStatus last_status_ = FollowStatus::kHoldNoTrajectory;
   bool holding_ = false;
-  /// [s] when the current run of held ticks began (NaN while not holding).
+  /// [s] when the current run of held ticks began; only a tracked plan ends it (NaN then).
   double held_since_s_ = std::numeric_limits<double>::quiet_NaN();
-  /// Sliding out of a long hold (slide_after_hold_s) until a plan passes the gate.
-  bool escaping_ = false;
   Eigen::Vector3d hold_position_W_ = Eigen::Vector3d::Zero();
   double hold_yaw_rad_ = 0;
 };
