@@ -139,7 +139,7 @@ void ActorFilter::predictTo(double stamp_s) {
 }
 
 bool ActorFilter::updatePosition(double stamp_s, const Eigen::Vector2d& p_W,
-                                 const Eigen::Matrix2d& R_W, double ground_z_m) {
+                                 const Eigen::Matrix2d& R_W, double ground_z_m, bool may_reanchor) {
   if (!std::isfinite(stamp_s) || !p_W.allFinite() || !R_W.allFinite()) return false;
   Eigen::LLT<Eigen::Matrix2d> llt(R_W);
   if (llt.info() != Eigen::Success) return false;
@@ -176,7 +176,8 @@ bool ActorFilter::updatePosition(double stamp_s, const Eigen::Vector2d& p_W,
   const Eigen::Matrix2d S = H * P * H.transpose() + R_W;
   const Eigen::Matrix2d S_inv = S.inverse();
   if (config_.gate_chi2 > 0 && (y.transpose() * S_inv * y)(0) > config_.gate_chi2) {
-    if (++rejections_ < config_.gate_max_rejections) return false;
+    rejections_ = std::min(rejections_ + 1, config_.gate_max_rejections);
+    if (rejections_ < config_.gate_max_rejections || !may_reanchor) return false;
     // Persistent disagreement: the state is what is wrong, not the measurements.
     rejections_ = 0;
     x_.head<2>() = p_W;

@@ -102,10 +102,9 @@ FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
 
   // A box is confirmed when a detection agrees with it; a newly acquired or re-acquired one
   // comes from a detection.
-  if (r.track.valid &&
-      (r.track.associated || r.track.reacquired || r.track.track_id != last_track_id_)) {
-    last_confirmed_s_ = stamp_s;
-  }
+  const bool confirmed_now = r.track.valid && (r.track.associated || r.track.reacquired ||
+                                               r.track.track_id != last_track_id_);
+  if (confirmed_now) last_confirmed_s_ = stamp_s;
   last_track_id_ = r.track.track_id;
   r.measurement_withheld = r.track.valid && config_.measurement_max_unconfirmed_s > 0 &&
                            stamp_s - last_confirmed_s_ > config_.measurement_max_unconfirmed_s;
@@ -126,8 +125,13 @@ FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
     if (r.ground) {
       r.measurement_cov = filter_.measurementCovariance(r.ground->range_m, r.ground->depression_rad,
                                                         r.ground->ray_W.head<2>(), camera_.fx_px);
-      r.measurement_accepted = filter_.updatePosition(stamp_s, r.ground->p_W.head<2>(),
-                                                      r.measurement_cov, r.ground->p_W.z());
+      // Only a box a detection confirmed this frame may re-anchor a filter whose forecast it
+      // keeps contradicting: between detector runs the box is the visual tracker's, which
+      // slides onto a trunk when the actor passes behind it (forest_biker variants: the
+      // forecast re-anchored on the trunk with speed 0 and stood there for 40 s).
+      r.measurement_accepted =
+          filter_.updatePosition(stamp_s, r.ground->p_W.head<2>(), r.measurement_cov,
+                                 r.ground->p_W.z(), /*may_reanchor=*/confirmed_now);
     } else {
       filter_.predictTo(stamp_s);
     }

@@ -3,8 +3,8 @@
 #include <cstdio>
 #include <random>
 
-#include <Eigen/Dense>
 #include <gtest/gtest.h>
+#include <Eigen/Dense>
 
 #include "cinepilot/core/frames.hpp"
 #include "cinepilot/vision/actor_filter.hpp"
@@ -13,8 +13,8 @@
 namespace cinepilot::vision {
 namespace {
 
-constexpr double kDt = 0.1;        // 10 Hz camera
-constexpr double kNoise = 0.5;     // [m] per axis
+constexpr double kDt = 0.1;     // 10 Hz camera
+constexpr double kNoise = 0.5;  // [m] per axis
 
 /// Runs the filter over truth positions with Gaussian noise; returns the filtered positions
 /// (one per measurement) and feeds the velocity heading like the localizer does. `*distance_m`
@@ -79,8 +79,8 @@ TEST(ActorFilterTest, StraightFortyMetreWalkPathLengthWithinTwoPercent) {
     const auto est = runFilter(f, truth, rng, &L);
     const double ratio = L / pathLength(truth);
     mean_ratio += ratio / 8;
-    std::printf("[ filter ] straight walk seed %u: %.2f m estimated for %.2f m (%+.1f %%)\n", seed, L,
-                pathLength(truth), 100 * (ratio - 1));
+    std::printf("[ filter ] straight walk seed %u: %.2f m estimated for %.2f m (%+.1f %%)\n", seed,
+                L, pathLength(truth), 100 * (ratio - 1));
     // Each run within 2.5 %, the mean of the 8 runs within 1 % (see docs/vision.md).
     EXPECT_NEAR(ratio, 1.0, 0.025) << "seed " << seed << " length " << L;
     EXPECT_NEAR((est.back() - est.front()).norm() / len, 1.0, 0.03);
@@ -179,8 +179,10 @@ TEST(ActorFilterTest, CtrvTracksATurningCarBetterThanConstantVelocity) {
     }
   }
   const ActorState s = ctrv.state();
-  std::printf("[ filter ] car on a 30 m circle: 2 s forecast error CTRV %.2f m, CV %.2f m; yaw "
-              "rate %.3f rad/s (truth %.3f)\n", e_ctrv / count, e_cv / count, s.yaw_rate_radps, w);
+  std::printf(
+      "[ filter ] car on a 30 m circle: 2 s forecast error CTRV %.2f m, CV %.2f m; yaw "
+      "rate %.3f rad/s (truth %.3f)\n",
+      e_ctrv / count, e_cv / count, s.yaw_rate_radps, w);
   EXPECT_NEAR(s.yaw_rate_radps, w, 0.3 * w);
   EXPECT_NEAR(s.velocity_W.norm(), v, 0.5);
   const double yaw_true = w * 269 * kDt;
@@ -195,8 +197,8 @@ TEST(ActorFilterTest, ForecastStructureAndCovarianceGrowth) {
   ActorFilter f(cfg);
   EXPECT_TRUE(f.forecast(10, 0.1).poses.empty());  // not initialised
   for (int k = 0; k < 30; ++k) {
-    f.updatePosition(k * kDt, Eigen::Vector2d(1.0 * k * kDt, 2.0), 0.01 * Eigen::Matrix2d::Identity(),
-                     0.5);
+    f.updatePosition(k * kDt, Eigen::Vector2d(1.0 * k * kDt, 2.0),
+                     0.01 * Eigen::Matrix2d::Identity(), 0.5);
   }
   const ActorForecast fc = f.forecast(10, 0.2);
   ASSERT_EQ(fc.poses.size(), 11u);
@@ -218,11 +220,11 @@ TEST(ActorFilterTest, HeadingFusionWeighsByUncertainty) {
   ActorFilter f;
   f.updatePosition(0, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Identity());
   EXPECT_NEAR(f.state().yaw_sigma_rad, M_PI, 1e-9);
-  f.updateHeading(0, 1.0, 0.1);   // confident
-  f.updateHeading(0, 2.0, 1.0);   // vague
+  f.updateHeading(0, 1.0, 0.1);  // confident
+  f.updateHeading(0, 2.0, 1.0);  // vague
   const ActorState s = f.state();
   EXPECT_GT(s.yaw_rad, 1.0);
-  EXPECT_LT(s.yaw_rad, 1.05);      // 1 + 1 * 0.01 / 1.01
+  EXPECT_LT(s.yaw_rad, 1.05);  // 1 + 1 * 0.01 / 1.01
   EXPECT_LT(s.yaw_sigma_rad, 0.1);
   // Wrap-around: measurements at +-(pi - 0.05) fuse near pi, not near 0.
   ActorFilter g;
@@ -249,7 +251,7 @@ TEST(ActorFilterTest, MeasurementNoiseGrowsWithRangeAndGrazingAngle) {
   const Eigen::Matrix2d grazing = f.measurementCovariance(10, 0.2, dir, 500);
   EXPECT_GT(far(0, 0), near(0, 0));
   EXPECT_GT(far(1, 1), near(1, 1));
-  EXPECT_NEAR(grazing(1, 1), near(1, 1), 1e-12);  // lateral unchanged
+  EXPECT_NEAR(grazing(1, 1), near(1, 1), 1e-12);                              // lateral unchanged
   EXPECT_NEAR(grazing(0, 0), near(0, 0) / std::pow(std::sin(0.2), 2), 1e-9);  // along the view
   // Rotated view direction rotates the ellipse.
   const Eigen::Matrix2d diag = f.measurementCovariance(10, 0.2, Eigen::Vector2d(1, 1), 500);
@@ -264,7 +266,8 @@ TEST(ActorFilterTest, RejectsBadMeasurementsAndOutliers) {
   EXPECT_FALSE(f.updatePosition(0, Eigen::Vector2d(0, 0), -Eigen::Matrix2d::Identity()));
   EXPECT_FALSE(f.initialised());
   for (int k = 0; k < 20; ++k) {
-    EXPECT_TRUE(f.updatePosition(k * kDt, Eigen::Vector2d(0, 0), 0.01 * Eigen::Matrix2d::Identity()));
+    EXPECT_TRUE(
+        f.updatePosition(k * kDt, Eigen::Vector2d(0, 0), 0.01 * Eigen::Matrix2d::Identity()));
   }
   EXPECT_FALSE(f.updatePosition(2.0, Eigen::Vector2d(50, 0), 0.01 * Eigen::Matrix2d::Identity()));
   EXPECT_FALSE(f.updatePosition(1.0, Eigen::Vector2d(0, 0), Eigen::Matrix2d::Identity()));  // past
@@ -272,6 +275,44 @@ TEST(ActorFilterTest, RejectsBadMeasurementsAndOutliers) {
   // After reset_after_s without measurements the filter re-initialises at the new position.
   EXPECT_TRUE(f.updatePosition(10.0, Eigen::Vector2d(50, 0), 0.01 * Eigen::Matrix2d::Identity()));
   EXPECT_NEAR(f.state().position_W.x(), 50, 1e-9);
+}
+
+// A bike riding +x at 7 m/s; then a box that slid onto a trunk 15 m behind it reports a
+// fixed spot. Measurements no detection confirmed must not re-anchor the forecast there (it
+// would stop on the trunk with speed 0); a confirmed one that keeps disagreeing does.
+TEST(ActorFilterTest, OnlyConfirmedMeasurementsReanchorAfterPersistentDisagreement) {
+  ActorFilterConfig c;
+  c.model = MotionModel::kCtrv;
+  const Eigen::Matrix2d R = 0.04 * Eigen::Matrix2d::Identity();
+  auto ride = [&](ActorFilter& f) {
+    for (int k = 0; k <= 30; ++k) {
+      ASSERT_TRUE(f.updatePosition(k * kDt, Eigen::Vector2d(7.0 * k * kDt, 0), R));
+    }
+  };
+  const Eigen::Vector2d trunk(7.0 * 3.0 - 15.0, 0.0);
+
+  ActorFilter unconfirmed(c);
+  ride(unconfirmed);
+  for (int k = 31; k <= 45; ++k) {
+    EXPECT_FALSE(unconfirmed.updatePosition(k * kDt, trunk, R, 0.0, /*may_reanchor=*/false));
+  }
+  // Still coasting at the bike's speed: 1.5 s after the last good fix, about 10.5 m further.
+  EXPECT_NEAR(unconfirmed.state().position_W.x(), 7.0 * 4.5, 1.0);
+  EXPECT_GT(unconfirmed.state().velocity_W.x(), 6.0);
+
+  ActorFilter confirmed(c);
+  ride(confirmed);
+  int accepted_at = -1;
+  for (int k = 31; k <= 45 && accepted_at < 0; ++k) {
+    if (confirmed.updatePosition(k * kDt, trunk, R)) accepted_at = k;
+  }
+  EXPECT_EQ(accepted_at, 31 + c.gate_max_rejections - 1);
+  EXPECT_NEAR((confirmed.state().position_W - trunk).norm(), 0, 1e-9);
+  EXPECT_NEAR(confirmed.state().velocity_W.norm(), 0, 1e-9);
+
+  // After unconfirmed rejections, the first confirmed disagreeing measurement re-anchors at once.
+  EXPECT_TRUE(unconfirmed.updatePosition(4.6, trunk, R, 0.0, /*may_reanchor=*/true));
+  EXPECT_NEAR((unconfirmed.state().position_W - trunk).norm(), 0, 1e-9);
 }
 
 TEST(ActorFilterTest, MotionModelForClass) {

@@ -39,9 +39,9 @@ struct ActorFilterConfig {
   /// <= 0 disables the gate.
   double gate_chi2 = 30.0;
   /// This many position measurements gated out in a row -> the filter re-anchors on the next
-  /// one (position from it, speed 0 with init_speed_sigma_mps, heading kept): a filter whose
-  /// forecast has left the actor (a bike braking hard, a wrong turn) would otherwise reject
-  /// every later measurement until reset_after_s. >= 1.
+  /// one that may re-anchor it (position from it, speed 0 with init_speed_sigma_mps, heading
+  /// kept): a filter whose forecast has left the actor (a bike braking hard, a wrong turn)
+  /// would otherwise reject every later measurement until reset_after_s. >= 1.
   int gate_max_rejections = 5;
   double reset_after_s = 3.0;  ///< [s] no measurement for this long -> re-initialise
   /// [m/s] CTRV: below this speed the heading is not observable from positions (a stopped
@@ -80,9 +80,12 @@ class ActorFilter {
   /// Predicts to `stamp_s` and fuses a ground position with covariance R_W. Initialises the
   /// filter on the first call (or after reset_after_s without measurements). Returns false when
   /// the measurement is rejected (non-finite, non-positive-definite R, stamp in the past, or
-  /// outside the gate).
+  /// outside the gate). `may_reanchor` false: this measurement is gated as usual but never
+  /// re-anchors the filter after gate_max_rejections (its source is not trusted enough to
+  /// overrule the forecast: a tracker box no detection confirmed this frame, which may have
+  /// slid onto a trunk; re-anchoring on it would stop the forecast on the trunk).
   bool updatePosition(double stamp_s, const Eigen::Vector2d& p_W, const Eigen::Matrix2d& R_W,
-                      double ground_z_m = 0.0);
+                      double ground_z_m = 0.0, bool may_reanchor = true);
   /// Fuses a world-yaw measurement (a HeadingEstimator's: velocity-derived or the network's)
   /// with its sigma. CV: into the separate heading estimate (a 1-D filter with random-walk
   /// drift; the position/velocity state is not touched, so feeding it the velocity direction
