@@ -36,7 +36,8 @@ endif()
 if(TARGET cinepilot)
   cinepilot_add_test(app bad_input_probe LIBS cinepilot::core TIMEOUT 600)
   target_compile_definitions(app_bad_input_probe_test PRIVATE
-    CINEPILOT_EXE="$<TARGET_FILE:cinepilot>" CINEPILOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    CINEPILOT_EXE="$<TARGET_FILE:cinepilot>" CINEPILOT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    CINEPILOT_TEST_TIMEOUT_SCALE=${CINEPILOT_TEST_TIMEOUT_SCALE})
   add_dependencies(app_bad_input_probe_test cinepilot)
 endif()
 

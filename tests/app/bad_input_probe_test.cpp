@@ -1,9 +1,9 @@
 // Issue 12's bad-input bar, probed on the cinepilot executable: a table of bad command lines,
 // config files, scenario files, bags and output folders. Each must end the run before any
 // work with exit code 2 and exactly one line of output (`cinepilot: error: ...`) naming what
-// is wrong. Every case runs under `timeout 20`, so a case that starts a flight or hangs fails
-// with the timeout's exit code instead of blocking the suite. A few valid edge values must
-// still run (exit 0).
+// is wrong. Every case runs under `timeout 20` (times the sanitizer builds' timeout scale), so
+// a case that starts a flight or hangs fails with the timeout's exit code instead of blocking
+// the suite. A few valid edge values must still run (exit 0).
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -35,7 +35,10 @@ struct Outcome {
 };
 
 Outcome run(const std::string& args) {
-  const std::string cmd = "timeout -k 5 20 " + std::string(CINEPILOT_EXE) + " " + args + " 2>&1";
+  // 20 s per case, times the sanitizer builds' slow-down (a TSan process needs more than 20 s
+  // just to start a valid flight; tools/check_sanitizers.sh --timeout-scale).
+  const std::string cmd = "timeout -k 5 " + std::to_string(20 * CINEPILOT_TEST_TIMEOUT_SCALE) +
+                          " " + std::string(CINEPILOT_EXE) + " " + args + " 2>&1";
   Outcome o;
   FILE* pipe = popen(cmd.c_str(), "r");
   if (!pipe) return o;
