@@ -122,7 +122,10 @@ const config::Fields<PlannerConfig>& plannerConfigFields() {
             "the polish stops below this relative gain")
         .flag(
             "polish_warm_starts", [](P& c) -> bool& { return c.polish_warm_starts; },
-            "polish warm-started plans too");
+            "polish warm-started plans too")
+        .flag(
+            "start_velocity_continuity", [](P& c) -> bool& { return c.start_velocity_continuity; },
+            "plans start at the vehicle's velocity (smoothness from a ghost point q0 - v0 dt)");
     return f;
   }();
   return fields;

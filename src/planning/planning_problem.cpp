@@ -16,15 +16,17 @@ const PlannerConfig& checked(const PlannerConfig& config) {
 
 PlanningProblem::PlanningProblem(const PlannerConfig& config)
     : config_(checked(config)),
-      smoothness_(config.n, config.dt, config.alpha),
+      smoothness_(config.n, config.dt, config.alpha, config.start_velocity_continuity),
       obstacle_(ObstacleCostConfig{config.epsilon_obstacle_m, config.obstacle_samples_per_segment,
                                    config.dt, config.obstacle_inflation_m}),
       occlusion_(OcclusionCostConfig{config.epsilon_occlusion_m, config.occlusion_samples,
                                      config.actor_clearance_m, config.dt}) {}
 
 void PlanningProblem::setData(const Eigen::Vector3d& start, const Eigen::MatrixX4d& actor,
-                              const Eigen::MatrixX3d& viewpoints, const SignedDistanceField& map) {
+                              const Eigen::MatrixX3d& viewpoints, const SignedDistanceField& map,
+                              const Eigen::Vector3d& start_velocity) {
   start_ = start;
+  start_velocity_ = start_velocity;
   actor_xyz_ = actor.leftCols<3>();
   viewpoints_ = viewpoints;
   map_ = &map;
@@ -34,7 +36,7 @@ double PlanningProblem::evaluate(const Eigen::MatrixX3d& Q, CostTerms* terms,
                                  Eigen::MatrixX3d* gradient, double* min_clearance) {
   const bool with_grad = gradient != nullptr;
   CostTerms t;
-  t.smooth = smoothness_.evaluate(Q, start_, with_grad ? &g_smooth_ : nullptr);
+  t.smooth = smoothness_.evaluate(Q, start_, with_grad ? &g_smooth_ : nullptr, start_velocity_);
   t.shot = ShotQualityCost::evaluate(Q, viewpoints_, with_grad ? &g_shot_ : nullptr);
   t.obstacle = config_.lambda_obstacle > 0 || min_clearance != nullptr
                    ? obstacle_.evaluate(Q, start_, *map_, with_grad ? &g_obs_ : nullptr,
@@ -61,7 +63,7 @@ bool PlanningProblem::pathCertifiedClear(const Eigen::MatrixX3d& Q) {
 
 Eigen::MatrixX3d PlanningProblem::quadraticLinearTerm() const {
   const double inv = 1.0 / (config_.n - 1);
-  return (smoothness_.linearTerm(start_) - config_.lambda_shot * viewpoints_) * inv;
+  return (smoothness_.linearTerm(start_, start_velocity_) - config_.lambda_shot * viewpoints_) * inv;
 }
 
 }  // namespace cinepilot::planning

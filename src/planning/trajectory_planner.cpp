@@ -59,10 +59,13 @@ struct FactorKey {
   double dt = 0;
   std::array<double, 3> alpha{};
   double lambda_shot = 0;
+  bool start_velocity = false;
   bool operator==(const FactorKey&) const = default;
 };
 
-FactorKey keyOf(const PlannerConfig& c) { return {c.n, c.dt, c.alpha, c.lambda_shot}; }
+FactorKey keyOf(const PlannerConfig& c) {
+  return {c.n, c.dt, c.alpha, c.lambda_shot, c.start_velocity_continuity};
+}
 
 }  // namespace
 
@@ -184,7 +187,8 @@ std::string PlannerConfig::toString() const {
   os << "] cold_start_probe_iterations=" << cold_start_probe_iterations
      << " polish_iterations=" << polish_iterations << " polish_memory=" << polish_memory
      << " polish_relative_tolerance=" << polish_relative_tolerance
-     << " polish_warm_starts=" << polish_warm_starts;
+     << " polish_warm_starts=" << polish_warm_starts
+     << " start_velocity_continuity=" << start_velocity_continuity;
   return os.str();
 }
 
@@ -264,10 +268,12 @@ void TrajectoryPlanner::setConfig(const PlannerConfig& config) {
 
 std::optional<std::string> TrajectoryPlanner::prepare(
     const Eigen::Vector3d& start, const ActorForecast& forecast, const ShotSpec& shot,
-    const SignedDistanceField& map, const Trajectory* warm_start, PlanInputs* inputs) const {
+    const SignedDistanceField& map, const Trajectory* warm_start, PlanInputs* inputs,
+    const Eigen::Vector3d& start_velocity) const {
   const PlannerConfig& c = impl_->config;
   const int n = c.n;
   if (!start.allFinite()) return std::string("start position is not finite");
+  if (!start_velocity.allFinite()) return std::string("start velocity is not finite");
   if (forecast.poses.empty()) return std::string("forecast is empty");
   if (static_cast<int>(forecast.poses.size()) != n + 1)
     return "forecast has " + std::to_string(forecast.poses.size()) +
@@ -297,6 +303,7 @@ std::optional<std::string> TrajectoryPlanner::prepare(
            " m with zero gradient: unmapped space)";
 
   inputs->start = start;
+  inputs->start_velocity = start_velocity;
   inputs->start_distance_m = d_start;
   inputs->start_in_collision = d_start < 0;
   inputs->actor.resize(n, 4);
@@ -347,7 +354,8 @@ std::optional<std::string> TrajectoryPlanner::prepare(
 
 PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorForecast& forecast,
                                    const ShotSpec& shot, const SignedDistanceField& map,
-                                   const Trajectory* warm_start) {
+                                   const Trajectory* warm_start,
+                                   const Eigen::Vector3d& start_velocity) {
   using Clock = std::chrono::steady_clock;
   const auto t_begin = Clock::now();
   const double cpu_begin = threadCpuMs();
@@ -363,7 +371,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     return std::move(r);
   };
 
-  if (auto error = prepare(start, forecast, shot, map, warm_start, &s.inputs)) {
+  if (auto error = prepare(start, forecast, shot, map, warm_start, &s.inputs, start_velocity)) {
     result.status = PlanStatus::InvalidInput;
     result.message = *error;
     return finish(result);
@@ -371,7 +379,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
   const PlanInputs& in = s.inputs;
   result.warm_started = in.warm_started;
   result.start_in_collision = in.start_in_collision;
-  s.problem.setData(in.start, in.actor, in.viewpoints, map);
+  s.problem.setData(in.start, in.actor, in.viewpoints, map, in.start_velocity);
 
   auto trace = [&](double cost) {
     result.cost_trace.push_back(

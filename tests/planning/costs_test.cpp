@@ -113,6 +113,47 @@ TEST(SmoothnessCost, GradientMatchesFiniteDifferences) {
   }
 }
 
+// With the start velocity (ghost point x_(-1) = q0 - v0 dt): the quadratic form, the gradient
+// against finite differences, a hand-computed value, and that leaving v0 costs what it should.
+TEST(SmoothnessCost, StartVelocityGhostPoint) {
+  std::mt19937 rng(4);
+  const SmoothnessCost cost(kN, kDt, {1.0, 0.5, 2.0}, /*start_velocity=*/true);
+  EXPECT_TRUE(cost.startVelocity());
+  const Eigen::MatrixX3d q = randomMatrix(rng, kN, -3, 3);
+  const Eigen::Vector3d q0(0.3, -0.2, 1.0), v0(4.0, -1.0, 0.5);
+  const Eigen::MatrixXd a = Eigen::MatrixXd(cost.matrixA());
+  const Eigen::MatrixX3d b = cost.linearTerm(q0, v0);
+  const double quadratic = ((q.transpose() * a * q).trace() + 2 * (q.transpose() * b).trace() +
+                            cost.constantTerm(q0, v0)) /
+                           (2.0 * (kN - 1));
+  Eigen::MatrixX3d g;
+  const double value = cost.evaluate(q, q0, &g, v0);
+  EXPECT_NEAR(value, quadratic, 1e-9 * std::abs(quadratic));
+  EXPECT_LT(relativeError(g, (a * q + b) / (kN - 1)), 1e-12);
+  const auto fd = numericGradient(
+      [&](const Eigen::MatrixX3d& x) { return cost.evaluate(x, q0, nullptr, v0); }, q, 1e-4);
+  EXPECT_LT(relativeError(g, fd), kGradientRelTol);
+  EXPECT_GT(Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(a).eigenvalues().minCoeff(), 0);
+
+  // n = 3 on a line at dt = 1, alpha = 1: x_-1 = -1 (v0 = 1), x = 0, 1, 2, 4.
+  // velocities 1,1,1,2 -> 7; accelerations 0,0,1 -> 1; jerks 0,1 -> 1; total 9 / 4.
+  const SmoothnessCost line(3, 1.0, {1, 1, 1}, true);
+  Eigen::MatrixX3d ql = Eigen::MatrixX3d::Zero(3, 3);
+  ql.col(0) << 1, 2, 4;
+  EXPECT_DOUBLE_EQ(line.evaluate(ql, Eigen::Vector3d::Zero(), nullptr, Eigen::Vector3d(1, 0, 0)),
+                   9.0 / 4.0);
+
+  // Continuing at v0 costs nothing beyond the velocity term; starting from rest at v0 does.
+  Eigen::MatrixX3d cruise(kN, 3);
+  for (int i = 0; i < kN; ++i) cruise.row(i) = (q0 + (i + 1) * kDt * v0).transpose();
+  const SmoothnessCost accel_only(kN, kDt, {0, 1, 1}, true);
+  EXPECT_NEAR(accel_only.evaluate(cruise, q0, nullptr, v0), 0, 1e-9);
+  EXPECT_GT(accel_only.evaluate(cruise, q0, nullptr, Eigen::Vector3d::Zero()), 1.0);
+  // Without the ghost point the start velocity is free: the same cruise costs 0 from rest.
+  const SmoothnessCost free_start(kN, kDt, {0, 1, 1});
+  EXPECT_NEAR(free_start.evaluate(cruise, q0), 0, 1e-9);
+}
+
 TEST(SmoothnessCost, RejectsBadParameters) {
   EXPECT_THROW(SmoothnessCost(2, kDt, {1, 1, 1}), std::invalid_argument);
   EXPECT_THROW(SmoothnessCost(kN, 0.0, {1, 1, 1}), std::invalid_argument);

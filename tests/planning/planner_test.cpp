@@ -508,27 +508,34 @@ TEST(TrajectoryPlannerColdStart, MultiStartReachesTheReferenceWhereHoverStops) {
   field.add(Cylinder{Eigen::Vector2d(2, 11), 0.4, 0, 10});
   field.add(Sphere{Eigen::Vector3d(2, 11, 6), 3.5});
   field.finalize();
-  PlannerConfig config;
-  config.n = 50;
   const ShotSpec shot = ShotSpec::preset("left");
-  const ActorForecast forecast = movingActor(config.n, 0.0, 1.5);
   const Eigen::Vector3d start(0, 14, 3.5);
-
-  PlannerConfig single = config;
-  single.cold_starts = {ColdStart::Hover};
-  single.polish_iterations = 0;
-  TrajectoryPlanner single_planner(single), planner(config);
-  const PlanResult hover = single_planner.plan(start, forecast, shot, field);
-  const PlanResult multi = planner.plan(start, forecast, shot, field);
-  ASSERT_NE(hover.status, PlanStatus::InvalidInput) << hover.message;
-  ASSERT_NE(multi.status, PlanStatus::InvalidInput) << multi.message;
-  const double reference = referenceCost(config, start, forecast, shot, field);
-  std::printf("tree: hover-only %.4f, multi-start %.4f (%s, %d+%d it), reference %.4f\n",
-              hover.cost.total, multi.cost.total, coldStartName(multi.cold_start).c_str(),
-              multi.iterations, multi.polish_iterations, reference);
-  EXPECT_GT(hover.cost.total, 1.1 * reference);  // the single start really is stuck
-  EXPECT_LE(multi.cost.total, 1.02 * reference);
-  EXPECT_TRUE(multi.path_certified_clear);
+  // The 2 % bar was set with the start's velocity free; planning from rest (the default,
+  // start_velocity_continuity) is another cost with its own landscape: there the bar is
+  // "clearly out of the hover start's minimum and within 5 % of the reference" (measured
+  // 24 Dec: hover-only 46.4, multi-start 34.9, reference 33.8).
+  for (const bool from_rest : {false, true}) {
+    PlannerConfig config;
+    config.n = 50;
+    config.start_velocity_continuity = from_rest;
+    const ActorForecast forecast = movingActor(config.n, 0.0, 1.5);
+    PlannerConfig single = config;
+    single.cold_starts = {ColdStart::Hover};
+    single.polish_iterations = 0;
+    TrajectoryPlanner single_planner(single), planner(config);
+    const PlanResult hover = single_planner.plan(start, forecast, shot, field);
+    const PlanResult multi = planner.plan(start, forecast, shot, field);
+    ASSERT_NE(hover.status, PlanStatus::InvalidInput) << hover.message;
+    ASSERT_NE(multi.status, PlanStatus::InvalidInput) << multi.message;
+    const double reference = referenceCost(config, start, forecast, shot, field);
+    std::printf("tree (%s): hover-only %.4f, multi-start %.4f (%s, %d+%d it), reference %.4f\n",
+                from_rest ? "from rest" : "free start velocity", hover.cost.total, multi.cost.total,
+                coldStartName(multi.cold_start).c_str(), multi.iterations, multi.polish_iterations,
+                reference);
+    EXPECT_GT(hover.cost.total, 1.1 * reference);  // the single start really is stuck
+    EXPECT_LE(multi.cost.total, (from_rest ? 1.05 : 1.02) * reference);
+    EXPECT_TRUE(multi.path_certified_clear);
+  }
 }
 
 }  // namespace
@@ -626,6 +633,45 @@ TEST(TrajectoryPlannerColdStart, PolishNeverRaisesTheCostAndReducesTheGradient) 
     for (size_t k = 1; k < r1.cost_trace.size(); ++k)
       EXPECT_LE(r1.cost_trace[k].cost, r1.cost_trace[k - 1].cost) << k;
   }
+}
+
+}  // namespace
+}  // namespace cinepilot::planning
+
+namespace cinepilot::planning {
+namespace {
+
+// The drone hovers 40 m behind its viewpoint (an actor that rode on while it was held). With
+// the start velocity free the optimum begins at a speed no vehicle at rest has (its first
+// waypoint far ahead, the segment to it crossing whatever lies between); from rest the plan
+// accelerates. And a vehicle already moving keeps its velocity into the plan.
+TEST(TrajectoryPlannerStartVelocity, PlansBeginAtTheVehiclesVelocity) {
+  PrimitiveField::Config fc;
+  fc.truncation_m = 5;
+  PrimitiveField empty(fc);
+  empty.finalize();
+  const ShotSpec shot = ShotSpec::preset("left");
+  const ActorForecast forecast = movingActor(100, 0.0, 7.0);
+  const Eigen::Vector3d viewpoint0 = shot.idealViewpoint(Eigen::Vector3d(0, 0, kActorZ), 0.0);
+  const Eigen::Vector3d behind = viewpoint0 - Eigen::Vector3d(40, 0, 0);
+  auto firstSpeed = [&](bool continuity, const Eigen::Vector3d& v0) {
+    PlannerConfig c;
+    c.start_velocity_continuity = continuity;
+    TrajectoryPlanner planner(c);
+    const PlanResult r = planner.plan(behind, forecast, shot, empty, nullptr, v0);
+    EXPECT_NE(r.status, PlanStatus::InvalidInput) << r.message;
+    return Eigen::Vector3d((r.trajectory.waypoints.row(0).transpose() - behind) / c.dt);
+  };
+  const Eigen::Vector3d free_start = firstSpeed(false, Eigen::Vector3d::Zero());
+  const Eigen::Vector3d from_rest = firstSpeed(true, Eigen::Vector3d::Zero());
+  const Eigen::Vector3d moving = firstSpeed(true, Eigen::Vector3d(8, 0, 0));
+  std::printf(
+      "first-segment speed: free start %.2f m/s, from rest %.2f m/s, moving at 8 m/s "
+      "%.2f m/s\n",
+      free_start.norm(), from_rest.norm(), moving.norm());
+  EXPECT_GT(free_start.norm(), 15.0);
+  EXPECT_LT(from_rest.norm(), 3.0);
+  EXPECT_NEAR(moving.x(), 8.0, 2.5);  // measured 9.55 (it accelerates: 40 m behind)
 }
 
 }  // namespace

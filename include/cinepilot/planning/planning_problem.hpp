@@ -29,8 +29,10 @@ class PlanningProblem {
   /// Binds the data for the next evaluations (copies the matrices, borrows `map`).
   /// @pre actor has n rows (x, y, z, yaw; z already includes the height offset), viewpoints
   ///      has n rows.
+  /// `start_velocity` [m/s] is used with PlannerConfig::start_velocity_continuity.
   void setData(const Eigen::Vector3d& start, const Eigen::MatrixX4d& actor,
-               const Eigen::MatrixX3d& viewpoints, const SignedDistanceField& map);
+               const Eigen::MatrixX3d& viewpoints, const SignedDistanceField& map,
+               const Eigen::Vector3d& start_velocity = Eigen::Vector3d::Zero());
 
   /// Total cost at Q (n x 3); `terms` gets every term, `gradient` dJ/dQ (n x 3).
   /// @param min_clearance if not null, the smallest obstacle-sample distance.
@@ -50,6 +52,7 @@ class PlanningProblem {
   ObstacleCost obstacle_;
   OcclusionCost occlusion_;
   Eigen::Vector3d start_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d start_velocity_ = Eigen::Vector3d::Zero();
   Eigen::MatrixX3d actor_xyz_, viewpoints_;
   const SignedDistanceField* map_ = nullptr;
   Eigen::MatrixX3d g_smooth_, g_shot_, g_obs_, g_occ_;

@@ -137,6 +137,11 @@ struct PlannerConfig {
   double polish_relative_tolerance = 1e-6;
   /// Polish warm-started plans too (cold plans are always polished when polish_iterations > 0).
   bool polish_warm_starts = false;
+  /// The smoothness cost starts from the vehicle's velocity (a ghost point q_0 - v_0 dt before
+  /// the start, SmoothnessCost): a plan cannot begin at a speed the vehicle does not have.
+  /// false: the start's velocity is free (a plan from rest may begin at 27 m/s, and its first
+  /// waypoint jump through a trunk the obstacle cost, weighted by time, hardly charges).
+  bool start_velocity_continuity = true;
 
   /// Upper bound of n * (obstacle_samples_per_segment + occlusion_samples).
   static constexpr long kMaxMapSamples = 2'000'000;
@@ -206,6 +211,8 @@ struct PlanResult {
 /// and tests that run another solver on the same problem).
 struct PlanInputs {
   Eigen::Vector3d start = Eigen::Vector3d::Zero();  ///< q_0 [m], W
+  /// v_0 [m/s], W (used with PlannerConfig::start_velocity_continuity)
+  Eigen::Vector3d start_velocity = Eigen::Vector3d::Zero();
   Eigen::MatrixX4d actor;          ///< n x 4: actor (x, y, z + height offset, yaw) at t_1..t_n
   Eigen::MatrixX3d viewpoints;     ///< n x 3: ideal viewpoints s_i
   Eigen::MatrixX3d initial_guess;  ///< n x 3
@@ -270,14 +277,18 @@ class TrajectoryPlanner {
   ///        which is how the DistanceMap reads unmapped space), or a map that returns a
   ///        non-finite distance at the start or initial guess; otherwise finite waypoints.
   ///        A start inside an obstacle is planned (best escape) and flagged.
+  /// @param start_velocity the vehicle's velocity at `start` [m/s], W (zero: at rest); used
+  ///        with PlannerConfig::start_velocity_continuity; non-finite is InvalidInput.
   PlanResult plan(const Eigen::Vector3d& start, const ActorForecast& forecast, const ShotSpec& shot,
-                  const SignedDistanceField& map, const Trajectory* warm_start = nullptr);
+                  const SignedDistanceField& map, const Trajectory* warm_start = nullptr,
+                  const Eigen::Vector3d& start_velocity = Eigen::Vector3d::Zero());
 
   /// The validation and set-up part of `plan()`.
   /// @return empty on success (and fills `inputs`), else the InvalidInput message.
-  std::optional<std::string> prepare(const Eigen::Vector3d& start, const ActorForecast& forecast,
-                                     const ShotSpec& shot, const SignedDistanceField& map,
-                                     const Trajectory* warm_start, PlanInputs* inputs) const;
+  std::optional<std::string> prepare(
+      const Eigen::Vector3d& start, const ActorForecast& forecast, const ShotSpec& shot,
+      const SignedDistanceField& map, const Trajectory* warm_start, PlanInputs* inputs,
+      const Eigen::Vector3d& start_velocity = Eigen::Vector3d::Zero()) const;
 
  private:
   struct Impl;

@@ -46,6 +46,13 @@ class PlanningStage {
     /// trees; without prefixes the drone held its start for 60 s in forest_biker even with the
     /// true actor (docs/vision.md).
     double min_certified_prefix_s = 1.0;
+    /// [m/s] the planner starts from the previous plan's velocity at this time (the
+    /// reference the follower is tracking) when the vehicle's measured velocity is within this
+    /// of it, else from the measured one (PlannerConfig::start_velocity_continuity). From the
+    /// measured velocity alone every re-plan inherits the follower's tracking lag and the drone
+    /// falls behind the viewpoint; from the reference alone a vehicle the guard has stopped
+    /// would get plans that start at the speed it no longer has.
+    double reference_velocity_tolerance_mps = 2.0;
   };
   struct Input {
     double timestamp = 0;  ///< [s] now
@@ -76,6 +83,7 @@ class PlanningStage {
   planning::TrajectoryPlanner planner_;
   planning::ObstacleCost certifier_;
   std::optional<Trajectory> previous_;
+  Eigen::Vector3d previous_start_W_ = Eigen::Vector3d::Zero();  ///< q_0 of previous_
   Counters counters_;
 };
 
