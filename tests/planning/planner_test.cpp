@@ -510,8 +510,8 @@ TEST(TrajectoryPlannerColdStart, MultiStartReachesTheReferenceWhereHoverStops) {
   field.finalize();
   const ShotSpec shot = ShotSpec::preset("left");
   const Eigen::Vector3d start(0, 14, 3.5);
-  // The 2 % bar was set with the start's velocity free; planning from rest (the default,
-  // start_velocity_continuity) is another cost with its own landscape: there the bar is
+  // The 2 % bar was set with the start's velocity free; planning from rest
+  // (start_velocity_continuity) is another cost with its own landscape: there the bar is
   // "clearly out of the hover start's minimum and within 5 % of the reference" (measured
   // 24 Dec: hover-only 46.4, multi-start 34.9, reference 33.8).
   for (const bool from_rest : {false, true}) {
