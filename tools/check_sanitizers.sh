@@ -135,8 +135,11 @@ run_one() {
     "TSAN_OPTIONS=$tsan_options:log_path=$log_dir/tsan"
   )
   local ctest_args=(--test-dir "$build" --output-on-failure -j "$jobs" --timeout 1500)
-  local l
-  for l in "${labels[@]}"; do ctest_args+=(-L "$l"); done
+  # One -L with the labels as alternatives: ctest ANDs repeated -L options, so "-L a -L b"
+  # selected only tests carrying both labels (none, for two modules).
+  if [ "${#labels[@]}" -gt 0 ]; then
+    ctest_args+=(-L "^($(IFS='|'; echo "${labels[*]}"))\$")
+  fi
   # shellcheck disable=SC2206
   [ -n "$ctest_extra" ] && ctest_args+=($ctest_extra)
 
