@@ -277,12 +277,12 @@ class TrajectoryFollower {
              const Eigen::Vector3d& toward_W, bool inside, const Setpoint& planned, Setpoint* out,
              bool push_away = true) const;
 
-  /// Steps 2-3 refused the plan while the vehicle is inside the guard's required clearance:
-  /// the guard's slide (inside rule) along the plan's direction instead of a hold, if it is
-  /// proven. Counted as a guard slide. @return the result, or nothing (hold as before).
   /// The trajectory sample as a setpoint: position, velocity, its yaw (or the vehicle's).
   static Setpoint plannedSetpoint(double now_s, const VehicleState& state,
                                   const TrajectorySample& sample);
+  /// Steps 2-3 refused the plan while the vehicle is inside the guard's required clearance:
+  /// the guard's slide (inside rule) along the plan's direction instead of a hold, if it is
+  /// proven. Counted as a guard slide. @return the result, or nothing (hold as before).
   std::optional<Result> slideOut(double now_s, const VehicleState& state,
                                  const TrajectorySample& sample, const SignedDistanceField& map,
                                  double setpoint_clearance_m);

@@ -3,26 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "cinepilot/control/trajectory_follower.hpp"
 #include "cinepilot/core/frames.hpp"
 #include "cinepilot/core/log.hpp"
 
 namespace cinepilot::runtime {
-
-namespace {
-// Velocity of a plan (start q0_W, waypoints at t0 + i dt) at time t: its segment's, piecewise
-// linear between waypoints; none outside [t0, t0 + n dt) or when not finite.
-std::optional<Eigen::Vector3d> planVelocityAt(const Trajectory& plan, const Eigen::Vector3d& q0_W,
-                                              double t) {
-  if (plan.size() == 0 || !(plan.dt > 0)) return std::nullopt;
-  const double s = (t - plan.t0) / plan.dt;
-  if (!(s >= 0) || s >= plan.size()) return std::nullopt;
-  const int i = static_cast<int>(s);
-  const Eigen::Vector3d a = i == 0 ? q0_W : Eigen::Vector3d(plan.waypoints.row(i - 1).transpose());
-  const Eigen::Vector3d v = (plan.waypoints.row(i).transpose() - a) / plan.dt;
-  if (!v.allFinite()) return std::nullopt;
-  return v;
-}
-}  // namespace
 
 ActorForecast rebaseForecast(const ActorForecast& f, double t_now, int n, double dt) {
   ActorForecast out;
@@ -85,10 +70,14 @@ PlanningStage::Output PlanningStage::step(const Input& in) {
   // estimate plans from rest rather than not at all.
   Eigen::Vector3d v0 =
       in.state.velocity_W.allFinite() ? in.state.velocity_W : Eigen::Vector3d::Zero();
-  if (previous_) {
-    const std::optional<Eigen::Vector3d> v_ref =
-        planVelocityAt(*previous_, previous_start_W_, in.timestamp);
-    if (v_ref && (*v_ref - v0).norm() <= config_.reference_velocity_tolerance_mps) v0 = *v_ref;
+  if (planner_config_.start_velocity_continuity && previous_ && previous_->size() > 0) {
+    // The previous plan's velocity now, as the follower samples it (segment velocity).
+    const control::TrajectorySample ref = control::sampleTrajectory(
+        *previous_, in.timestamp, control::Interpolation::kLinear, &previous_start_W_);
+    if (!ref.past_end && ref.velocity_W.allFinite() &&
+        (ref.velocity_W - v0).norm() <= config_.reference_velocity_tolerance_mps) {
+      v0 = ref.velocity_W;
+    }
   }
   const planning::PlanResult r = planner_.plan(in.state.position_W, f, config_.shot, *in.map->field,
                                                previous_ ? &*previous_ : nullptr, v0);
