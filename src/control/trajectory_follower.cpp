@@ -196,6 +196,7 @@ void TrajectoryFollower::resetStats() {
 TrajectoryFollower::Result TrajectoryFollower::hold(FollowStatus status, double now_s,
                                                     const VehicleState& state,
                                                     double clearance_m) {
+  brake_point_W_.reset();
   if (!holding_) {
     holding_ = true;
     // Latch where we are; if the estimate is unusable keep the previous latch (or zero:
@@ -287,7 +288,10 @@ TrajectoryFollower::Result TrajectoryFollower::update(double now_s, const Vehicl
       const bool held_long =
           std::isfinite(held_since_s_) && now_s - held_since_s_ >= config_.slide_after_hold_s;
       if (guard_on && held_long) {
-        if (auto out = slideOut(now_s, state, sample, *map, clearance)) return *out;
+        if (auto out = slideOut(now_s, state, sample, *map, clearance)) {
+          brake_point_W_.reset();
+          return *out;
+        }
       }
       return hold(refused, now_s, state, clearance);
     }
@@ -306,6 +310,7 @@ TrajectoryFollower::Result TrajectoryFollower::update(double now_s, const Vehicl
   if (map != nullptr && config_.braking_decel_mps2 > 0) limitForBraking(state, *map, &r.setpoint);
   r.guard_map_clearance_m = kNaN;
   if (guard_on) guard(state, *map, &r);
+  if (r.status != FollowStatus::kGuardBrake) brake_point_W_.reset();
   ++stats_.updates;
   ++stats_.by_status[static_cast<std::size_t>(r.status)];
   if (std::isfinite(clearance) && r.status != FollowStatus::kGuardBrake) {
@@ -394,9 +399,22 @@ bool TrajectoryFollower::guard(const VehicleState& state, const SignedDistanceFi
       if (!stop.safe) ++stats_.guard_no_safe_stop;
     }
     seen = std::min(seen, stop.min_map_clearance_m);
+    // Brake onto the rest point of the brake in progress unless this stop's lies nearer
+    // along the velocity (brake_point_W_'s comment: a rest point recomputed every tick
+    // recedes, and the vehicle does not slow down).
+    if (brake_point_W_) {
+      const double speed = state.velocity_W.norm();
+      const Eigen::Vector3d dir =
+          speed > 1e-3 ? Eigen::Vector3d(state.velocity_W / speed) : Eigen::Vector3d::Zero();
+      if ((*brake_point_W_ - state.position_W).dot(dir) <=
+          (stop.stop_point_W - state.position_W).dot(dir)) {
+        stop.stop_point_W = *brake_point_W_;
+      }
+    }
     const Setpoint planned = r->setpoint;
     r->setpoint = StoppingGuard::brakeSetpoint(stop, planned.timestamp, planned.yaw_rad,
                                                planned.yaw_rate_radps);
+    brake_point_W_ = stop.stop_point_W;
     r->status = FollowStatus::kGuardBrake;
     ++stats_.guard_interventions;
     replaced = true;

@@ -380,6 +380,36 @@ TEST(WorstCasesWithoutGuard, HeadOnTrunkAndWireCollide) {
   }
 }
 
+// A guard brake must slow the vehicle down. Here no stop is ever provable (the map is known
+// only 8 m ahead and a 3 m sensor reveals little more), so the guard brakes on every tick with
+// the better of its two unprovable stops. Before the rest point was latched over consecutive
+// brakes it was recomputed from every new state, v delay + v^2 / (2 decel) ahead again, and
+// this vehicle's position loop (the simulator's) then kept its 12 m/s: it flew on into the
+// unknown, faster than it came (x = 52.9 m and 14.7 m/s after 4 s). Latched, the vehicle
+// decelerates onto one point (x = 18.9 m, at rest).
+TEST(StoppingGuardLoop, BrakesThatCannotBeProvenStillStopTheVehicle) {
+  Scenario sc;
+  sc.name = "unknown_ahead";
+  sc.start = Eigen::Vector3d(0, 0, 5);
+  sc.velocity = Eigen::Vector3d(12, 0, 0);
+  sc.duration_s = 4.0;
+  sc.shapes = {Sphere{Eigen::Vector3d(-8, 10, 12), 0.1}};  // something, far away
+  sc.lidar_range_m = 3.0;
+  sc.known_up_to_x = 8.0;
+  const TrajectoryFollower::Config config = followerConfig(1.0, Gates::kGuardOnly, true);
+  const LoopResult r = closedLoop(sc, 1.0, config);
+  std::printf("[guard] unknown ahead: got to x = %.2f m, final speed %.2f m/s, brakes %llu, "
+              "no safe stop %llu\n",
+              r.max_x, r.final_speed_mps,
+              static_cast<unsigned long long>(r.stats.count(FollowStatus::kGuardBrake)),
+              static_cast<unsigned long long>(r.stats.guard_no_safe_stop));
+  EXPECT_GT(r.stats.guard_no_safe_stop, 0u);  // the case this test is about
+  // The first brake's rest point: 12 m/s coasting over the latency, then 4 m/s^2.
+  const double rest_x = 12.0 * config.guard.latency_s + 12.0 * 12.0 / (2 * config.guard.decel_mps2);
+  EXPECT_LT(r.max_x, rest_x + 0.5);
+  EXPECT_LT(r.final_speed_mps, 0.3);
+}
+
 // In open space the guard never brakes: the vehicle keeps its 12 m/s.
 TEST(StoppingGuardLoop, OpenSpaceIsNotSlowed) {
   Scenario sc;

@@ -140,7 +140,9 @@ TrajectorySample sampleTrajectory(const Trajectory& trajectory, double t_s,
 ///    earliest a *next* setpoint can act) could come closer than the guard's required
 ///    clearance, the setpoint is replaced by the stop that starts after `guard.latency_s`
 ///    (status kGuardBrake; if that stop is not provably clear either, the harder stop at
-///    `guard.max_accel_mps2` when it is better). If the vehicle is then nearly at rest, a slow
+///    `guard.max_accel_mps2` when it is better). Over consecutive brake ticks the rest point
+///    is latched: a new stop replaces it only when its rest point lies nearer along the
+///    velocity, so the vehicle decelerates onto a point that stays put. If the vehicle is then nearly at rest, a slow
 ///    slide along the obstacle (kGuardSlide, see there) replaces the stop when the guard proves
 ///    it safe (`slide_speed_mps`, `slide_step_m`). Needs the vehicle velocity: a non-finite
 ///    velocity holds (kHoldInvalidInput) while the guard is on.
@@ -295,6 +297,15 @@ class TrajectoryFollower {
   /// [s] when the current run of held ticks began; only a tracked plan ends it (NaN then).
   double held_since_s_ = std::numeric_limits<double>::quiet_NaN();
   Eigen::Vector3d hold_position_W_ = Eigen::Vector3d::Zero();
+  /// The rest point of the guard brake in progress (set while consecutive ticks brake). A
+  /// position-controlled vehicle only decelerates onto a rest point that stays put: one
+  /// recomputed from every new state lies v delay + v^2 / (2 decel) ahead again, and the
+  /// simulated vehicle's approach-speed cap sqrt(2 * 0.7 a_max * e) then asks for slightly
+  /// *more* than the current speed, so a "brake" that kept being re-proven (or never could
+  /// be) coasted on: in a forest_biker variant (tree seed 15) the drone flew 2.5 s at
+  /// 9-11 m/s along a descending stop into the ground (docs/design-notes.md, "Guard brakes
+  /// that brake").
+  std::optional<Eigen::Vector3d> brake_point_W_;
   double hold_yaw_rad_ = 0;
 };
 
