@@ -44,6 +44,10 @@ planner:
   max_warm_start_age_s: 2.0     # [s]
   restart_from_quadratic_optimum: true
   restart_probe_iterations: 3
+  max_speed_mps: 12.0           # [m/s] the vehicle's speed limit: faster segments pay the speed cost
+  lambda_speed: 10.0            # speed-limit weight (0 = off)
+  obstacle_escalations: 2       # descents with l2 x factor after an uncertified result (0 = off)
+  obstacle_escalation_factor: 10.0
 
 vision:
   detector:

@@ -313,10 +313,11 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
   const RunContext& ctx = o.context;
   std::vector<double> plan_ms, det, trk, head, kf, grid, dist, reg, cost;
   double smooth = 0, shot = 0, obs = 0, occ = 0;
-  std::size_t certified = 0;
+  std::size_t certified = 0, escalated = 0;
   for (const auto& p : r.plans) {
     plan_ms.push_back(p.solve_ms);
     if (p.certified_clear) ++certified;
+    if (p.obstacle_escalations > 0) ++escalated;
     if (p.status != planning::PlanStatus::InvalidInput) {
       cost.push_back(p.total);
       smooth += p.smooth;
@@ -366,6 +367,7 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
   j["plans_certified_clear"] = certified;
   j["plans_not_certified_clear"] = o.planning.not_certified;
   j["plans_published_prefix"] = o.planning.published_prefix;  // uncertified: certified prefix flown
+  j["plans_escalated"] = escalated;  // descended again with a heavier obstacle weight
   j["planning_skipped"] = {{"no_estimate", o.planning.no_estimate},
                            {"stale_estimate", o.planning.stale_estimate},
                            {"no_map", o.planning.no_map},

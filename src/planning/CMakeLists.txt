@@ -11,6 +11,7 @@ cinepilot_add_library(planning
     shot_quality.cpp
     obstacle.cpp
     occlusion.cpp
+    speed_limit.cpp
     planning_problem.cpp
     cholmod_solver.cpp
     trajectory_planner.cpp

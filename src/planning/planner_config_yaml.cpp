@@ -125,7 +125,20 @@ const config::Fields<PlannerConfig>& plannerConfigFields() {
             "polish warm-started plans too")
         .flag(
             "start_velocity_continuity", [](P& c) -> bool& { return c.start_velocity_continuity; },
-            "plans start at the vehicle's velocity (smoothness from a ghost point q0 - v0 dt)");
+            "plans start at the vehicle's velocity (smoothness from a ghost point q0 - v0 dt)")
+        .number(
+            "max_speed_mps", [](P& c) -> double& { return c.max_speed_mps; }, "m/s",
+            leftOpen(0, 100), "the vehicle's speed limit (faster segments pay the speed cost)")
+        .number(
+            "lambda_speed", [](P& c) -> double& { return c.lambda_speed; }, "", closed(0, 1e6),
+            "speed-limit weight (0 = off)")
+        .number(
+            "obstacle_escalations", [](P& c) -> int& { return c.obstacle_escalations; }, "",
+            closed(0, 10), "descents with a heavier obstacle weight after an uncertified result")
+        .number(
+            "obstacle_escalation_factor",
+            [](P& c) -> double& { return c.obstacle_escalation_factor; }, "", closed(1, 1e4),
+            "obstacle weight factor of each escalation");
     return f;
   }();
   return fields;

@@ -1,5 +1,7 @@
 #include "cinepilot/planning/planning_problem.hpp"
 
+#include "cinepilot/planning/speed_limit.hpp"
+
 #include <stdexcept>
 
 #include "cinepilot/planning/shot_quality.hpp"
@@ -30,6 +32,7 @@ void PlanningProblem::setData(const Eigen::Vector3d& start, const Eigen::MatrixX
   actor_xyz_ = actor.leftCols<3>();
   viewpoints_ = viewpoints;
   map_ = &map;
+  obstacle_scale_ = 1.0;
 }
 
 double PlanningProblem::evaluate(const Eigen::MatrixX3d& Q, CostTerms* terms,
@@ -45,13 +48,19 @@ double PlanningProblem::evaluate(const Eigen::MatrixX3d& Q, CostTerms* terms,
   t.occlusion = config_.lambda_occlusion > 0
                     ? occlusion_.evaluate(Q, actor_xyz_, *map_, with_grad ? &g_occ_ : nullptr)
                     : 0.0;
-  t.total = t.smooth + config_.lambda_shot * t.shot + config_.lambda_obstacle * t.obstacle +
-            config_.lambda_occlusion * t.occlusion;
+  t.speed = config_.lambda_speed > 0
+                ? speedLimitCost(Q, start_, config_.dt, config_.max_speed_mps,
+                                 with_grad ? &g_speed_ : nullptr)
+                : 0.0;
+  const double lambda_obstacle = obstacle_scale_ * config_.lambda_obstacle;
+  t.total = t.smooth + config_.lambda_shot * t.shot + lambda_obstacle * t.obstacle +
+            config_.lambda_occlusion * t.occlusion + config_.lambda_speed * t.speed;
   if (with_grad) {
     gradient->resize(Q.rows(), 3);
     *gradient = g_smooth_ + config_.lambda_shot * g_shot_;
-    if (config_.lambda_obstacle > 0) *gradient += config_.lambda_obstacle * g_obs_;
+    if (config_.lambda_obstacle > 0) *gradient += lambda_obstacle * g_obs_;
     if (config_.lambda_occlusion > 0) *gradient += config_.lambda_occlusion * g_occ_;
+    if (config_.lambda_speed > 0) *gradient += config_.lambda_speed * g_speed_;
   }
   if (terms != nullptr) *terms = t;
   return t.total;

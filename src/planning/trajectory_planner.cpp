@@ -165,6 +165,10 @@ std::optional<std::string> PlannerConfig::validate() const {
   if ((e = checkInt("polish_memory", polish_memory, 1, 50))) return e;
   if ((e = checkRange("polish_relative_tolerance", polish_relative_tolerance, 0, 1, true, true)))
     return e;
+  if ((e = checkRange("max_speed_mps", max_speed_mps, 0, 100, true))) return e;
+  if ((e = checkRange("lambda_speed", lambda_speed, 0, 1e6))) return e;
+  if ((e = checkInt("obstacle_escalations", obstacle_escalations, 0, 10))) return e;
+  if ((e = checkRange("obstacle_escalation_factor", obstacle_escalation_factor, 1, 1e4))) return e;
   return std::nullopt;
 }
 
@@ -188,7 +192,10 @@ std::string PlannerConfig::toString() const {
      << " polish_iterations=" << polish_iterations << " polish_memory=" << polish_memory
      << " polish_relative_tolerance=" << polish_relative_tolerance
      << " polish_warm_starts=" << polish_warm_starts
-     << " start_velocity_continuity=" << start_velocity_continuity;
+     << " start_velocity_continuity=" << start_velocity_continuity
+     << " max_speed_mps=" << max_speed_mps << " lambda_speed=" << lambda_speed
+     << " obstacle_escalations=" << obstacle_escalations
+     << " obstacle_escalation_factor=" << obstacle_escalation_factor;
   return os.str();
 }
 
@@ -397,7 +404,8 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
   // Returns the number of accepted steps; sets `converged`.
   CostTerms terms, trial_terms;
   double clearance = 0, trial_clearance = 0;
-  auto descend = [&](double* cost, bool* converged, int max_iterations) {
+  auto descend = [&](double* cost, bool* converged, int max_iterations,
+                     int max_backtracks) {
     const double max_step = 1.0 / c.eta;
     double step = max_step;
     int iterations = 0;
@@ -410,7 +418,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
       }
       bool accepted = false;
       double trial_cost = *cost;
-      for (int b = 0; b <= c.max_backtracks; ++b) {
+      for (int b = 0; b <= max_backtracks; ++b) {
         s.q_trial = s.q - step * s.step_dir;
         trial_cost = s.problem.evaluate(s.q_trial, &trial_terms, &s.grad_trial, &trial_clearance);
         ++result.cost_evaluations;
@@ -586,7 +594,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     }
     result.initial_cost = terms;
     trace(cost);
-    iterations = descend(&cost, &converged, c.max_iterations);
+    iterations = descend(&cost, &converged, c.max_iterations, c.max_backtracks);
 
     // A warm start can stay in the basin of the previous plan (e.g. on the wrong side of a
     // tree). Probe the obstacle-free optimum Q* = -M^-1 b with a few descent steps; if that
@@ -599,13 +607,14 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
         ++result.cost_evaluations;
         if (std::isfinite(q_star_cost) && s.grad.allFinite()) {
           const int probe = descend(&q_star_cost, &converged,
-                                    std::min(c.restart_probe_iterations, c.max_iterations));
+                                    std::min(c.restart_probe_iterations, c.max_iterations),
+                                    c.max_backtracks);
           iterations += probe;
           if (q_star_cost < best_cost) {
             restart = true;
             result.restarted = true;
             if (!converged)
-              iterations += descend(&q_star_cost, &converged, c.max_iterations - probe);
+              iterations += descend(&q_star_cost, &converged, c.max_iterations - probe, c.max_backtracks);
             cost = q_star_cost;
           }
         }
@@ -627,7 +636,8 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
       trace(start_cost);
       bool start_converged = false;
       const int probe = descend(&start_cost, &start_converged,
-                                std::min(c.cold_start_probe_iterations, c.max_iterations));
+                                std::min(c.cold_start_probe_iterations, c.max_iterations),
+                                c.max_backtracks);
       iterations += probe;
       if (!have_best || start_cost < best_cost) {
         save_best(start_cost, start_converged);
@@ -643,7 +653,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     }
     restore_best(&cost, &converged);
     result.cold_start = best_kind;
-    if (!converged) iterations += descend(&cost, &converged, c.max_iterations - best_probe);
+    if (!converged) iterations += descend(&cost, &converged, c.max_iterations - best_probe, c.max_backtracks);
   }
   result.iterations = iterations;
   result.status = converged ? PlanStatus::Converged : PlanStatus::IterationLimit;
@@ -654,9 +664,27 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     result.status = polish_converged ? PlanStatus::Converged : PlanStatus::IterationLimit;
   }
 
+  result.path_certified_clear = s.problem.pathCertifiedClear(s.q);
+  // Penalty escalation (PlannerConfig::obstacle_escalations): the uncertified result is the
+  // start of a descent with a heavier obstacle term.
+  double scale = 1.0;
+  for (int k = 0; k < c.obstacle_escalations && !result.path_certified_clear; ++k) {
+    scale *= c.obstacle_escalation_factor;
+    s.problem.setObstacleWeightScale(scale);
+    cost = s.problem.evaluate(s.q, &terms, &s.grad, &clearance);
+    ++result.cost_evaluations;
+    if (!std::isfinite(cost) || !s.grad.allFinite()) break;
+    bool escalated_converged = false;
+    // The step starts at the covariant step of a gradient up to `scale` times larger: allow
+    // the halvings that take it back to the usual size.
+    const int extra = static_cast<int>(std::ceil(std::log2(scale)));
+    result.iterations +=
+        descend(&cost, &escalated_converged, c.max_iterations, c.max_backtracks + extra);
+    ++result.obstacle_escalations;
+    result.path_certified_clear = s.problem.pathCertifiedClear(s.q);
+  }
   result.cost = terms;
   result.min_clearance_m = clearance;
-  result.path_certified_clear = s.problem.pathCertifiedClear(s.q);
   result.trajectory.waypoints = s.q;
   result.trajectory.yaw = yawTowardsActor(s.q, in.actor);
   if (in.start_in_collision) {

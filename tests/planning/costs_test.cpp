@@ -12,6 +12,7 @@
 #include "cinepilot/planning/planning_problem.hpp"
 #include "cinepilot/planning/shot_quality.hpp"
 #include "cinepilot/planning/smoothness.hpp"
+#include "cinepilot/planning/speed_limit.hpp"
 
 namespace cinepilot::planning {
 namespace {
@@ -268,6 +269,37 @@ TEST(ObstacleCost, PathCertificationAgreesWithExactSegmentTests) {
   EXPECT_GT(blocked, 10);
 }
 
+TEST(SpeedLimitCost, HandValueAndZeroBelowTheLimit) {
+  // Segments of 0.5, 1.5 and 1.0 m in 0.1 s: 5, 15 and 10 m/s against a 12 m/s limit.
+  const Eigen::Vector3d q0(0, 0, 2);
+  Eigen::MatrixX3d q(3, 3);
+  q << 0.5, 0, 2, 2.0, 0, 2, 2.0, 1.0, 2;
+  Eigen::MatrixX3d g;
+  EXPECT_NEAR(speedLimitCost(q, q0, 0.1, 12.0, &g), 0.1 * 3.0 * 3.0, 1e-12);
+  // Only the fast segment pulls: q_2 back along it, q_1 forward.
+  EXPECT_NEAR(g(1, 0), 2 * 3.0, 1e-12);
+  EXPECT_NEAR(g(0, 0), -2 * 3.0, 1e-12);
+  EXPECT_EQ(g.row(2).norm(), 0.0);
+  EXPECT_EQ(speedLimitCost(q, q0, 0.1, 15.0, &g), 0.0);
+  EXPECT_EQ(g.norm(), 0.0);
+}
+
+TEST(SpeedLimitCost, GradientMatchesFiniteDifferences) {
+  std::mt19937 rng(13);
+  const Eigen::Vector3d q0(0.3, -0.2, 2);
+  for (int trial = 0; trial < 3; ++trial) {
+    // Random steps of up to 2 m per 0.1 s: some segments above the 12 m/s limit, some below.
+    Eigen::MatrixX3d q = randomMatrix(rng, kN, -1.2, 1.2);
+    for (Eigen::Index i = 0; i < q.rows(); ++i)
+      q.row(i) += i == 0 ? Eigen::RowVector3d(q0.transpose()) : Eigen::RowVector3d(q.row(i - 1));
+    Eigen::MatrixX3d g;
+    ASSERT_GT(speedLimitCost(q, q0, kDt, 12.0, &g), 0);
+    const auto fd = numericGradient(
+        [&](const Eigen::MatrixX3d& x) { return speedLimitCost(x, q0, kDt, 12.0); }, q);
+    EXPECT_LT(relativeError(g, fd), kGradientRelTol);
+  }
+}
+
 TEST(OcclusionCost, GradientMatchesFiniteDifferences) {
   std::mt19937 rng(5);
   const PrimitiveField field = testField();
@@ -344,7 +376,7 @@ TEST(PlanningProblem, TotalGradientMatchesFiniteDifferences) {
   EXPECT_NEAR(v,
               terms.smooth + config.lambda_shot * terms.shot +
                   config.lambda_obstacle * terms.obstacle +
-                  config.lambda_occlusion * terms.occlusion,
+                  config.lambda_occlusion * terms.occlusion + config.lambda_speed * terms.speed,
               1e-9 * v);
   ASSERT_GT(terms.obstacle, 0);
   ASSERT_GT(terms.occlusion, 0);

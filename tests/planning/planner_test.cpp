@@ -175,8 +175,9 @@ TEST(TrajectoryPlanner, WallOfSpheresKeepsPositiveClearanceAlongSegments) {
 
 TEST(TrajectoryPlanner, DoesNotThreadNarrowHolesInAWall) {
   // Unit spheres 1.5 m apart leave 6 cm holes between four neighbours. The default obstacle
-  // weight goes around the wall; lambda_obstacle = 20 squeezes through a hole (printed, the
-  // reason for the default of 50; see docs/planning.md).
+  // weight goes around the wall; lambda_obstacle = 20 squeezes through a hole unless the
+  // penalty escalation (on by default) pushes it out (printed; the hole was the reason for
+  // the default of 50, see docs/planning.md; TrajectoryPlannerEscalation below).
   PrimitiveField field;
   for (double x = -4.5; x <= 4.5; x += 1.5)
     for (double z = 1; z <= 7; z += 1.5) field.add(Sphere{Eigen::Vector3d(x, 14, z), 1.0});
@@ -657,6 +658,7 @@ TEST(TrajectoryPlannerStartVelocity, PlansBeginAtTheVehiclesVelocity) {
   auto firstSpeed = [&](bool continuity, const Eigen::Vector3d& v0) {
     PlannerConfig c;
     c.start_velocity_continuity = continuity;
+    c.lambda_speed = 0;  // the speed-limit cost would cap the free start too (tested below)
     TrajectoryPlanner planner(c);
     const PlanResult r = planner.plan(behind, forecast, shot, empty, nullptr, v0);
     EXPECT_NE(r.status, PlanStatus::InvalidInput) << r.message;
@@ -672,6 +674,89 @@ TEST(TrajectoryPlannerStartVelocity, PlansBeginAtTheVehiclesVelocity) {
   EXPECT_GT(free_start.norm(), 15.0);
   EXPECT_LT(from_rest.norm(), 3.0);
   EXPECT_NEAR(moving.x(), 8.0, 2.5);  // measured 9.55 (it accelerates: 40 m behind)
+}
+
+// An uncertified result is descended again with a heavier obstacle term. The wall of
+// DoesNotThreadNarrowHolesInAWall with lambda_obstacle = 20: the plain descent squeezes
+// through a 6 cm hole (the obstacle cost's slope is bounded while the shot cost's pull grows
+// with the distance to the viewpoint); the escalation (x10, x100 from that result) goes round.
+TEST(TrajectoryPlannerEscalation, AnUncertifiedPlanIsPushedOutOfTheObstacle) {
+  PrimitiveField field;
+  for (double x = -4.5; x <= 4.5; x += 1.5)
+    for (double z = 1; z <= 7; z += 1.5) field.add(Sphere{Eigen::Vector3d(x, 14, z), 1.0});
+  field.finalize();
+  const Eigen::Vector3d start(0.5, 20, 3.5);
+  const ActorForecast forecast = staticActor(100, Eigen::Vector3d(0, 0, kActorZ));
+  PlanResult plain, escalated;
+  for (const int escalations : {0, 2}) {
+    PlannerConfig config;
+    config.lambda_obstacle = 20.0;
+    // Without the speed-limit cost: with it the slower path stays in a hole's saddle, where
+    // the field's gradient points along the path, and no weight pushes it out (docs/planning.md).
+    config.lambda_speed = 0;
+    config.obstacle_escalations = escalations;
+    TrajectoryPlanner planner(config);
+    const PlanResult r = planner.plan(start, forecast, ShotSpec::preset("left"), field);
+    ASSERT_NE(r.status, PlanStatus::InvalidInput) << r.message;
+    std::printf("escalations %d: certified %d, min clearance %.3f m, escalations run %d, "
+                "%d iterations\n",
+                escalations, r.path_certified_clear, r.min_clearance_m, r.obstacle_escalations,
+                r.iterations);
+    (escalations == 0 ? plain : escalated) = r;
+  }
+  EXPECT_FALSE(plain.path_certified_clear);  // the case the escalation is for
+  EXPECT_EQ(plain.obstacle_escalations, 0);
+  EXPECT_TRUE(escalated.path_certified_clear);
+  EXPECT_GE(escalated.obstacle_escalations, 1);
+  expectPathClear(field, start, escalated.trajectory.waypoints);
+}
+
+// A certified plan is returned as it was: no escalation runs.
+TEST(TrajectoryPlannerEscalation, CertifiedPlansAreNotEscalated) {
+  PrimitiveField field;
+  field.add(Sphere{Eigen::Vector3d(0, 30, 3), 1.0});
+  field.finalize();
+  PlannerConfig config;
+  TrajectoryPlanner planner(config);
+  config.obstacle_escalations = 0;
+  TrajectoryPlanner without(config);
+  const Eigen::Vector3d start(0.5, 8, 3.5);
+  const ActorForecast forecast = staticActor(100, Eigen::Vector3d(0, 0, kActorZ));
+  const PlanResult a = planner.plan(start, forecast, ShotSpec::preset("left"), field);
+  const PlanResult b = without.plan(start, forecast, ShotSpec::preset("left"), field);
+  ASSERT_TRUE(a.path_certified_clear);
+  EXPECT_EQ(a.obstacle_escalations, 0);
+  EXPECT_EQ(a.iterations, b.iterations);
+  EXPECT_EQ((a.trajectory.waypoints - b.trajectory.waypoints).norm(), 0.0);
+}
+
+// A viewpoint 60 m away, from rest: without the speed-limit cost the plan asks for far more
+// than the vehicle can fly; with it the segments stay near max_speed_mps (a soft limit).
+TEST(TrajectoryPlannerSpeedLimit, AFarViewpointIsApproachedAtTheVehiclesSpeed) {
+  PrimitiveField field;
+  field.add(Sphere{Eigen::Vector3d(-30, -30, 3), 0.5});  // something, out of the way
+  field.finalize();
+  const Eigen::Vector3d start(0, 0, 4);
+  const ActorForecast forecast = staticActor(100, Eigen::Vector3d(60, -8, kActorZ));
+  double fastest[2] = {0, 0};
+  for (const int on : {0, 1}) {
+    PlannerConfig config;
+    config.lambda_speed = on ? PlannerConfig{}.lambda_speed : 0.0;
+    TrajectoryPlanner planner(config);
+    const PlanResult r = planner.plan(start, forecast, ShotSpec::preset("left"), field);
+    ASSERT_NE(r.status, PlanStatus::InvalidInput) << r.message;
+    Eigen::Vector3d prev = start;
+    for (int k = 0; k < config.n; ++k) {
+      const Eigen::Vector3d p = r.trajectory.waypoints.row(k).transpose();
+      fastest[on] = std::max(fastest[on], (p - prev).norm() / config.dt);
+      prev = p;
+    }
+    std::printf("lambda_speed %.0f: fastest segment %.1f m/s, last waypoint x %.1f m\n",
+                config.lambda_speed, fastest[on], r.trajectory.waypoints(config.n - 1, 0));
+  }
+  const double limit = PlannerConfig{}.max_speed_mps;
+  EXPECT_GT(fastest[0], 1.5 * limit);   // the case the cost is for
+  EXPECT_LT(fastest[1], 1.15 * limit);
 }
 
 }  // namespace

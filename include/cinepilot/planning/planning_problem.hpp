@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The total planning cost `J = J_smooth + l1 J_shot + l2 J_obs + l3 J_occ` with its exact
+/// The total planning cost `J = J_smooth + l1 J_shot + l2 J_obs + l3 J_occ + l_v J_speed` with its exact
 /// gradient, for fixed data (start, actor, viewpoints, map). The planner evaluates it; the
 /// benchmark hands the same function to Ceres.
 ///
@@ -46,6 +46,11 @@ class PlanningProblem {
   /// `ObstacleCost::pathCertifiedClear` for Q after the bound start.
   bool pathCertifiedClear(const Eigen::MatrixX3d& Q);
 
+  /// Multiplies the obstacle weight l2 in `evaluate` (1 after construction and after every
+  /// `setData`): the planner's penalty escalation (PlannerConfig::obstacle_escalations).
+  /// @pre scale > 0 and finite.
+  void setObstacleWeightScale(double scale) { obstacle_scale_ = scale; }
+
  private:
   PlannerConfig config_;
   SmoothnessCost smoothness_;
@@ -55,7 +60,8 @@ class PlanningProblem {
   Eigen::Vector3d start_velocity_ = Eigen::Vector3d::Zero();
   Eigen::MatrixX3d actor_xyz_, viewpoints_;
   const SignedDistanceField* map_ = nullptr;
-  Eigen::MatrixX3d g_smooth_, g_shot_, g_obs_, g_occ_;
+  double obstacle_scale_ = 1.0;
+  Eigen::MatrixX3d g_smooth_, g_shot_, g_obs_, g_occ_, g_speed_;
 };
 
 }  // namespace cinepilot::planning

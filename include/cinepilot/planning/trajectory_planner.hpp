@@ -147,6 +147,23 @@ struct PlannerConfig {
   /// (docs/design-notes.md, "Plans start at the vehicle's velocity").
   bool start_velocity_continuity = false;
 
+  /// [m/s] the vehicle's speed limit: segments faster than this pay the speed-limit cost
+  /// (speed_limit.hpp). Set it to the vehicle's maximum speed. (0, 100].
+  double max_speed_mps = 12.0;
+  /// Weight of the speed-limit cost; 0 = off. [0, 1e6].
+  double lambda_speed = 10.0;
+
+  /// Penalty escalation: when the result is not certified clear (pathCertifiedClear), descend
+  /// again from it with the obstacle weight l2 multiplied by `obstacle_escalation_factor`,
+  /// up to this many times (each time by the factor again), until it is. The obstacle cost's
+  /// slope is bounded (1 per metre inside an obstacle) while the pull of the quadratic shot and
+  /// smoothness terms grows with the distance to the viewpoints, so a drone far behind its
+  /// viewpoint gets plans through trunks; a heavier obstacle term pushes them round (the
+  /// metric does not contain l2: the factor is reused). docs/planning.md. 0 = off. [0, 10].
+  int obstacle_escalations = 2;
+  /// Factor of each escalation. [1, 1e4].
+  double obstacle_escalation_factor = 10.0;
+
   /// Upper bound of n * (obstacle_samples_per_segment + occlusion_samples).
   static constexpr long kMaxMapSamples = 2'000'000;
 
@@ -165,6 +182,7 @@ enum class PlanStatus { Converged, IterationLimit, InvalidInput };
 /// l3*occlusion` (the terms themselves are unweighted).
 struct CostTerms {
   double smooth = 0, shot = 0, obstacle = 0, occlusion = 0, total = 0;
+  double speed = 0;  ///< speed-limit term (speed_limit.hpp), weighted by lambda_speed in total
 };
 
 struct PlanResult {
@@ -184,6 +202,9 @@ struct PlanResult {
   /// The warm result was replaced by a descent from the obstacle-free optimum
   /// (PlannerConfig::restart_from_quadratic_optimum); `iterations` counts both descents.
   bool restarted = false;
+  /// Penalty escalations run (PlannerConfig::obstacle_escalations); the returned `cost` and
+  /// `total` are then those of the last escalated problem (l2 scaled), not of the original.
+  int obstacle_escalations = 0;
   /// Cold plans: the start the result descends from (PlannerConfig::cold_starts); Hover for
   /// warm-started plans.
   ColdStart cold_start = ColdStart::Hover;

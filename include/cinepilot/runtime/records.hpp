@@ -32,6 +32,8 @@ struct PlanRecord {
   double smooth = 0, shot = 0, obstacle = 0, occlusion = 0, total = 0;
   double min_clearance_map_m = 0;
   bool certified_clear = false;  ///< published to the control stage
+  /// Descents with a heavier obstacle weight (PlannerConfig::obstacle_escalations).
+  int obstacle_escalations = 0;
 };
 
 /// One camera frame as recorded by the vision stage.

@@ -92,6 +92,7 @@ PlanningStage::Output PlanningStage::step(const Input& in) {
   rec.occlusion = r.cost.occlusion;
   rec.total = r.cost.total;
   rec.min_clearance_map_m = r.min_clearance_m;
+  rec.obstacle_escalations = r.obstacle_escalations;
   if (r.status == planning::PlanStatus::InvalidInput) {
     log::warn("planner: {}", r.message);
     ++counters_.invalid_input;
