@@ -48,10 +48,9 @@ double PlanningProblem::evaluate(const Eigen::MatrixX3d& Q, CostTerms* terms,
   t.occlusion = config_.lambda_occlusion > 0
                     ? occlusion_.evaluate(Q, actor_xyz_, *map_, with_grad ? &g_occ_ : nullptr)
                     : 0.0;
-  t.speed = config_.lambda_speed > 0
-                ? speedLimitCost(Q, start_, config_.dt, config_.max_speed_mps,
-                                 with_grad ? &g_speed_ : nullptr)
-                : 0.0;
+  t.speed = config_.lambda_speed > 0 ? speedLimitCost(Q, start_, config_.dt, config_.max_speed_mps,
+                                                      with_grad ? &g_speed_ : nullptr)
+                                     : 0.0;
   const double lambda_obstacle = obstacle_scale_ * config_.lambda_obstacle;
   t.total = t.smooth + config_.lambda_shot * t.shot + lambda_obstacle * t.obstacle +
             config_.lambda_occlusion * t.occlusion + config_.lambda_speed * t.speed;

@@ -404,8 +404,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
   // Returns the number of accepted steps; sets `converged`.
   CostTerms terms, trial_terms;
   double clearance = 0, trial_clearance = 0;
-  auto descend = [&](double* cost, bool* converged, int max_iterations,
-                     int max_backtracks) {
+  auto descend = [&](double* cost, bool* converged, int max_iterations, int max_backtracks) {
     const double max_step = 1.0 / c.eta;
     double step = max_step;
     int iterations = 0;
@@ -606,15 +605,16 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
         double q_star_cost = s.problem.evaluate(s.q, &terms, &s.grad, &clearance);
         ++result.cost_evaluations;
         if (std::isfinite(q_star_cost) && s.grad.allFinite()) {
-          const int probe = descend(&q_star_cost, &converged,
-                                    std::min(c.restart_probe_iterations, c.max_iterations),
-                                    c.max_backtracks);
+          const int probe =
+              descend(&q_star_cost, &converged,
+                      std::min(c.restart_probe_iterations, c.max_iterations), c.max_backtracks);
           iterations += probe;
           if (q_star_cost < best_cost) {
             restart = true;
             result.restarted = true;
             if (!converged)
-              iterations += descend(&q_star_cost, &converged, c.max_iterations - probe, c.max_backtracks);
+              iterations +=
+                  descend(&q_star_cost, &converged, c.max_iterations - probe, c.max_backtracks);
             cost = q_star_cost;
           }
         }
@@ -635,9 +635,9 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
       if (!std::isfinite(start_cost) || !s.grad.allFinite()) continue;
       trace(start_cost);
       bool start_converged = false;
-      const int probe = descend(&start_cost, &start_converged,
-                                std::min(c.cold_start_probe_iterations, c.max_iterations),
-                                c.max_backtracks);
+      const int probe =
+          descend(&start_cost, &start_converged,
+                  std::min(c.cold_start_probe_iterations, c.max_iterations), c.max_backtracks);
       iterations += probe;
       if (!have_best || start_cost < best_cost) {
         save_best(start_cost, start_converged);
@@ -653,7 +653,8 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     }
     restore_best(&cost, &converged);
     result.cold_start = best_kind;
-    if (!converged) iterations += descend(&cost, &converged, c.max_iterations - best_probe, c.max_backtracks);
+    if (!converged)
+      iterations += descend(&cost, &converged, c.max_iterations - best_probe, c.max_backtracks);
   }
   result.iterations = iterations;
   result.status = converged ? PlanStatus::Converged : PlanStatus::IterationLimit;

@@ -398,11 +398,12 @@ TEST(StoppingGuardLoop, BrakesThatCannotBeProvenStillStopTheVehicle) {
   sc.known_up_to_x = 8.0;
   const TrajectoryFollower::Config config = followerConfig(1.0, Gates::kGuardOnly, true);
   const LoopResult r = closedLoop(sc, 1.0, config);
-  std::printf("[guard] unknown ahead: got to x = %.2f m, final speed %.2f m/s, brakes %llu, "
-              "no safe stop %llu\n",
-              r.max_x, r.final_speed_mps,
-              static_cast<unsigned long long>(r.stats.count(FollowStatus::kGuardBrake)),
-              static_cast<unsigned long long>(r.stats.guard_no_safe_stop));
+  std::printf(
+      "[guard] unknown ahead: got to x = %.2f m, final speed %.2f m/s, brakes %llu, "
+      "no safe stop %llu\n",
+      r.max_x, r.final_speed_mps,
+      static_cast<unsigned long long>(r.stats.count(FollowStatus::kGuardBrake)),
+      static_cast<unsigned long long>(r.stats.guard_no_safe_stop));
   EXPECT_GT(r.stats.guard_no_safe_stop, 0u);  // the case this test is about
   // The first brake's rest point: 12 m/s coasting over the latency, then 4 m/s^2.
   const double rest_x = 12.0 * config.guard.latency_s + 12.0 * 12.0 / (2 * config.guard.decel_mps2);

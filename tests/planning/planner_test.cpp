@@ -698,10 +698,11 @@ TEST(TrajectoryPlannerEscalation, AnUncertifiedPlanIsPushedOutOfTheObstacle) {
     TrajectoryPlanner planner(config);
     const PlanResult r = planner.plan(start, forecast, ShotSpec::preset("left"), field);
     ASSERT_NE(r.status, PlanStatus::InvalidInput) << r.message;
-    std::printf("escalations %d: certified %d, min clearance %.3f m, escalations run %d, "
-                "%d iterations\n",
-                escalations, r.path_certified_clear, r.min_clearance_m, r.obstacle_escalations,
-                r.iterations);
+    std::printf(
+        "escalations %d: certified %d, min clearance %.3f m, escalations run %d, "
+        "%d iterations\n",
+        escalations, r.path_certified_clear, r.min_clearance_m, r.obstacle_escalations,
+        r.iterations);
     (escalations == 0 ? plain : escalated) = r;
   }
   EXPECT_FALSE(plain.path_certified_clear);  // the case the escalation is for
@@ -755,7 +756,7 @@ TEST(TrajectoryPlannerSpeedLimit, AFarViewpointIsApproachedAtTheVehiclesSpeed) {
                 config.lambda_speed, fastest[on], r.trajectory.waypoints(config.n - 1, 0));
   }
   const double limit = PlannerConfig{}.max_speed_mps;
-  EXPECT_GT(fastest[0], 1.5 * limit);   // the case the cost is for
+  EXPECT_GT(fastest[0], 1.5 * limit);  // the case the cost is for
   EXPECT_LT(fastest[1], 1.15 * limit);
 }
 

@@ -142,10 +142,10 @@ TrajectorySample sampleTrajectory(const Trajectory& trajectory, double t_s,
 ///    (status kGuardBrake; if that stop is not provably clear either, the harder stop at
 ///    `guard.max_accel_mps2` when it is better). Over consecutive brake ticks the rest point
 ///    is latched: a new stop replaces it only when its rest point lies nearer along the
-///    velocity, so the vehicle decelerates onto a point that stays put. If the vehicle is then nearly at rest, a slow
-///    slide along the obstacle (kGuardSlide, see there) replaces the stop when the guard proves
-///    it safe (`slide_speed_mps`, `slide_step_m`). Needs the vehicle velocity: a non-finite
-///    velocity holds (kHoldInvalidInput) while the guard is on.
+///    velocity, so the vehicle decelerates onto a point that stays put. If the vehicle is then
+///    nearly at rest, a slow slide along the obstacle (kGuardSlide, see there) replaces the stop
+///    when the guard proves it safe (`slide_speed_mps`, `slide_step_m`). Needs the vehicle
+///    velocity: a non-finite velocity holds (kHoldInvalidInput) while the guard is on.
 ///
 /// Holding: `setpoint.hold = true`, velocity zero, position = the vehicle position when the
 /// hold began (latched, so the vehicle does not creep with its own estimate while holding),

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
-/// The total planning cost `J = J_smooth + l1 J_shot + l2 J_obs + l3 J_occ + l_v J_speed` with its exact
-/// gradient, for fixed data (start, actor, viewpoints, map). The planner evaluates it; the
+/// The total planning cost `J = J_smooth + l1 J_shot + l2 J_obs + l3 J_occ + l_v J_speed` with its
+/// exact gradient, for fixed data (start, actor, viewpoints, map). The planner evaluates it; the
 /// benchmark hands the same function to Ceres.
 ///
 /// Thread-safety: `evaluate` uses scratch buffers; one instance per thread. The map and data
