@@ -1,10 +1,9 @@
 #include "cinepilot/planning/planning_problem.hpp"
 
-#include "cinepilot/planning/speed_limit.hpp"
-
 #include <stdexcept>
 
 #include "cinepilot/planning/shot_quality.hpp"
+#include "cinepilot/planning/speed_limit.hpp"
 
 namespace cinepilot::planning {
 namespace {

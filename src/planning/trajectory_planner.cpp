@@ -394,11 +394,12 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
          threadCpuMs() - cpu_begin, cost});
   };
   // Upper bound of the trace length (no reallocation inside the loops): the starts and their
-  // probes, the continued descent, and the polish.
+  // probes, the continued descent, the polish and the penalty escalations.
   const size_t starts = in.warm_started ? 2 : c.cold_starts.size();
-  result.cost_trace.reserve(2 + starts * (1 + static_cast<size_t>(c.max_iterations)) +
-                            2 * static_cast<size_t>(c.max_iterations) +
-                            static_cast<size_t>(c.polish_iterations));
+  result.cost_trace.reserve(
+      2 + starts * (1 + static_cast<size_t>(c.max_iterations)) +
+      (2 + static_cast<size_t>(c.obstacle_escalations)) * static_cast<size_t>(c.max_iterations) +
+      static_cast<size_t>(c.polish_iterations));
 
   // Covariant descent from s.q (its cost, terms and gradient already in the arguments).
   // Returns the number of accepted steps; sets `converged`.
