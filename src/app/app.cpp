@@ -449,7 +449,13 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
   plcfg.max_estimate_age_s = rt.max_estimate_age_s;
   plcfg.max_map_age_s = rt.max_map_age_s;
   plcfg.enabled = !options.hover;
-  p.planning = std::make_unique<runtime::PlanningStage>(pcfg, plcfg);
+  // In simulation the planner's speed limit is at most the simulated vehicle's: a plan faster
+  // than the vehicle can fly is one it falls behind (docs/planning.md, "Speed-limit cost").
+  planning::PlannerConfig planner_run = pcfg;
+  if (ctx.simulated)
+    planner_run.max_speed_mps = std::min(planner_run.max_speed_mps, scenario.drone.max_speed_mps);
+  ctx.planner_config = planner_run.toString();
+  p.planning = std::make_unique<runtime::PlanningStage>(planner_run, plcfg);
   // The stopping guard's bounds follow from what this run flies on: the map's resolution (0
   // for the exact ground-truth field), the vehicle's radius and acceleration limit, and the
   // command latency (one control period + one executor step of latching).

@@ -505,7 +505,9 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
   j["series"] = {{"plans", plans_series}, {"actor", actor_series}, {"drone", drone_series}};
   j["options"] = {{"lidar", options.lidar}, {"hover", options.hover}, {"camera", options.camera}, {"flight", options.flight},
                   {"realtime", options.realtime}};
-  j["config"] = {{"planner", config.planner.toString()}, {"source", config.source}};
+  j["config"] = {{"planner", ctx.planner_config.empty() ? config.planner.toString()
+                                                        : ctx.planner_config},
+                 {"source", config.source}};
 
   const std::string text = j.dump(2);
   writeFileAtomic((fs::path(options.out_dir) / "report.json").string(), text + "\n");

@@ -263,6 +263,29 @@ TEST(Cli, ScenarioFaultFiresAndIsReported) {
   EXPECT_TRUE(by_spec["camera_stall@2+0.5"]["fired"].get<bool>());
 }
 
+// In simulation the planner's speed limit is at most the simulated vehicle's (docs/planning.md),
+// and report.json's config.planner is the configuration the run planned with.
+TEST(Cli, SimulatedVehiclesSpeedLimitBoundsThePlanner) {
+  std::string text = defaultScenarioWith("");
+  const std::string from = "max_speed: 12";
+  const auto at = text.find(from);
+  ASSERT_NE(at, std::string::npos) << "default.yaml no longer sets drone.max_speed: 12";
+  text.replace(at, from.size(), "max_speed: 6");
+  const std::string path = writeTemp("cp_slow_drone.yaml", text);
+  for (const bool slow : {false, true}) {
+    const auto out = std::filesystem::temp_directory_path() / "cp_cli_slow_drone";
+    std::filesystem::remove_all(out);
+    const std::string scenario = slow ? " --scenario " + path : std::string();
+    const Outcome o = run("--duration 1 --quiet --no-pictures --out " + out.string() + scenario);
+    ASSERT_EQ(o.exit_code, 0) << o.output;
+    std::ifstream in(out / "report.json");
+    const nlohmann::json report = nlohmann::json::parse(in);
+    const std::string planner = report["config"]["planner"].get<std::string>();
+    EXPECT_NE(planner.find(slow ? " max_speed_mps=6 " : " max_speed_mps=12 "), std::string::npos)
+        << planner;
+  }
+}
+
 TEST(Cli, ShortRunWritesReport) {
   const auto out = std::filesystem::temp_directory_path() / "cp_cli_run";
   std::filesystem::remove_all(out);

@@ -28,6 +28,9 @@ struct RunContext {
   double actor_noise_m = 0;    ///< applied noise (0 unless the ground-truth actor is used)
   bool simulated = false;
   bool camera_calibration_fallback = false;
+  /// The planner configuration the run planned with (`PlannerConfig::toString`): the config's,
+  /// with the simulated vehicle's speed limit applied in simulation.
+  std::string planner_config;
 };
 
 struct RunOutcome {
