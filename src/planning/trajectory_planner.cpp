@@ -405,7 +405,9 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
   // Returns the number of accepted steps; sets `converged`.
   CostTerms terms, trial_terms;
   double clearance = 0, trial_clearance = 0;
-  auto descend = [&](double* cost, bool* converged, int max_iterations, int max_backtracks) {
+  // `extra_backtracks` step halvings beyond max_backtracks (the penalty escalation's).
+  auto descend = [&](double* cost, bool* converged, int max_iterations,
+                     int extra_backtracks = 0) {
     const double max_step = 1.0 / c.eta;
     double step = max_step;
     int iterations = 0;
@@ -418,7 +420,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
       }
       bool accepted = false;
       double trial_cost = *cost;
-      for (int b = 0; b <= max_backtracks; ++b) {
+      for (int b = 0; b <= c.max_backtracks + extra_backtracks; ++b) {
         s.q_trial = s.q - step * s.step_dir;
         trial_cost = s.problem.evaluate(s.q_trial, &trial_terms, &s.grad_trial, &trial_clearance);
         ++result.cost_evaluations;
@@ -594,7 +596,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     }
     result.initial_cost = terms;
     trace(cost);
-    iterations = descend(&cost, &converged, c.max_iterations, c.max_backtracks);
+    iterations = descend(&cost, &converged, c.max_iterations);
 
     // A warm start can stay in the basin of the previous plan (e.g. on the wrong side of a
     // tree). Probe the obstacle-free optimum Q* = -M^-1 b with a few descent steps; if that
@@ -608,14 +610,14 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
         if (std::isfinite(q_star_cost) && s.grad.allFinite()) {
           const int probe =
               descend(&q_star_cost, &converged,
-                      std::min(c.restart_probe_iterations, c.max_iterations), c.max_backtracks);
+                      std::min(c.restart_probe_iterations, c.max_iterations));
           iterations += probe;
           if (q_star_cost < best_cost) {
             restart = true;
             result.restarted = true;
             if (!converged)
               iterations +=
-                  descend(&q_star_cost, &converged, c.max_iterations - probe, c.max_backtracks);
+                  descend(&q_star_cost, &converged, c.max_iterations - probe);
             cost = q_star_cost;
           }
         }
@@ -638,7 +640,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
       bool start_converged = false;
       const int probe =
           descend(&start_cost, &start_converged,
-                  std::min(c.cold_start_probe_iterations, c.max_iterations), c.max_backtracks);
+                  std::min(c.cold_start_probe_iterations, c.max_iterations));
       iterations += probe;
       if (!have_best || start_cost < best_cost) {
         save_best(start_cost, start_converged);
@@ -655,7 +657,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     restore_best(&cost, &converged);
     result.cold_start = best_kind;
     if (!converged)
-      iterations += descend(&cost, &converged, c.max_iterations - best_probe, c.max_backtracks);
+      iterations += descend(&cost, &converged, c.max_iterations - best_probe);
   }
   result.iterations = iterations;
   result.status = converged ? PlanStatus::Converged : PlanStatus::IterationLimit;
@@ -681,7 +683,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     // the halvings that take it back to the usual size.
     const int extra = static_cast<int>(std::ceil(std::log2(scale)));
     result.iterations +=
-        descend(&cost, &escalated_converged, c.max_iterations, c.max_backtracks + extra);
+        descend(&cost, &escalated_converged, c.max_iterations, extra);
     ++result.obstacle_escalations;
     result.path_certified_clear = s.problem.pathCertifiedClear(s.q);
   }

@@ -173,15 +173,22 @@ TEST(TrajectoryPlanner, WallOfSpheresKeepsPositiveClearanceAlongSegments) {
   EXPECT_TRUE(r.path_certified_clear);
 }
 
-TEST(TrajectoryPlanner, DoesNotThreadNarrowHolesInAWall) {
-  // Unit spheres 1.5 m apart leave 6 cm holes between four neighbours. The default obstacle
-  // weight goes around the wall; lambda_obstacle = 20 squeezes through a hole unless the
-  // penalty escalation (on by default) pushes it out (printed; the hole was the reason for
-  // the default of 50, see docs/planning.md; TrajectoryPlannerEscalation below).
+// Unit spheres 1.5 m apart in the plane y = 14: 6 cm holes between four neighbours.
+PrimitiveField wallWithHoles() {
   PrimitiveField field;
   for (double x = -4.5; x <= 4.5; x += 1.5)
     for (double z = 1; z <= 7; z += 1.5) field.add(Sphere{Eigen::Vector3d(x, 14, z), 1.0});
   field.finalize();
+  return field;
+}
+
+TEST(TrajectoryPlanner, DoesNotThreadNarrowHolesInAWall) {
+  // Unit spheres 1.5 m apart leave 6 cm holes between four neighbours. The default obstacle
+  // weight goes around the wall; lambda_obstacle = 20 squeezes through a hole (printed: 0.058 m,
+  // not certified; with the speed-limit cost on, the penalty escalation does not push it out,
+  // see TrajectoryPlannerEscalation below). The hole is the reason for the default of 50
+  // (docs/planning.md).
+  const PrimitiveField field = wallWithHoles();
   const Eigen::Vector3d start(0.5, 20, 3.5);
   const ActorForecast forecast = staticActor(100, Eigen::Vector3d(0, 0, kActorZ));
   for (double lambda : {PlannerConfig{}.lambda_obstacle, 20.0}) {
@@ -681,10 +688,7 @@ TEST(TrajectoryPlannerStartVelocity, PlansBeginAtTheVehiclesVelocity) {
 // through a 6 cm hole (the obstacle cost's slope is bounded while the shot cost's pull grows
 // with the distance to the viewpoint); the escalation (x10, x100 from that result) goes round.
 TEST(TrajectoryPlannerEscalation, AnUncertifiedPlanIsPushedOutOfTheObstacle) {
-  PrimitiveField field;
-  for (double x = -4.5; x <= 4.5; x += 1.5)
-    for (double z = 1; z <= 7; z += 1.5) field.add(Sphere{Eigen::Vector3d(x, 14, z), 1.0});
-  field.finalize();
+  const PrimitiveField field = wallWithHoles();
   const Eigen::Vector3d start(0.5, 20, 3.5);
   const ActorForecast forecast = staticActor(100, Eigen::Vector3d(0, 0, kActorZ));
   PlanResult plain, escalated;
