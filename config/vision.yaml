@@ -46,6 +46,15 @@ vision:
     reinit_on_detection_iou: 2.0        # > 1: never re-initialise on a confirming detection
     lost_timeout_s: 2.0
     max_unconfirmed_detections: 2
+    switch_after_unconfirmed_detections: 3   # after this many unconfirmed runs a persistent detection wins
+    confirm_by_containment: true        # a detection centred in the tracked box confirms it
+    resize_below_iou: 0.5               # confirmations below this IoU ...
+    resize_min_scale_ratio: 1.6         # ... and this size factor ...
+    resize_after_detections: 2          # ... this many in a row: re-size the box to the detection
+    max_unconfirmed_s: 0.0              # 0: off here; flight default 1 s (docs/vision.md)
+    learn_appearance_only_when_confirmed: true
+    reacquire_gate_sigmas: 3.0
+    acquire_confirmations: 1            # flight default 2
     target_class: any             # any | COCO name | id
     min_target_height_px: 12
     roi_detection: true           # detector on a crop around the forecast while a target is held

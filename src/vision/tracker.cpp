@@ -37,6 +37,9 @@ void validate(const TrackerConfig& c) {
   if (c.acquire_confirmations < 1) {
     throw std::invalid_argument("tracker.acquire_confirmations must be >= 1");
   }
+  if (c.switch_after_unconfirmed_detections < 0) {
+    throw std::invalid_argument("tracker.switch_after_unconfirmed_detections must be >= 0");
+  }
   if (c.max_unconfirmed_detections < 1) {
     throw std::invalid_argument("tracker.max_unconfirmed_detections must be >= 1");
   }
@@ -76,6 +79,9 @@ void validate(const TrackerConfig& c) {
   }
   if (!(c.resize_below_iou >= 0 && c.resize_below_iou <= 1)) {
     throw std::invalid_argument("tracker.resize_below_iou must be in [0, 1]");
+  }
+  if (!(c.resize_min_scale_ratio >= 1 && std::isfinite(c.resize_min_scale_ratio))) {
+    throw std::invalid_argument("tracker.resize_min_scale_ratio must be a finite number >= 1");
   }
   if (c.resize_after_detections < 1) {
     throw std::invalid_argument("tracker.resize_after_detections must be >= 1");
@@ -281,6 +287,7 @@ void ActorTracker::reset() {
   lost_ = false;
   frames_lost_ = 0;
   contradictions_ = 0;
+  last_rival_box_.reset();
   size_disagreements_ = 0;
   detector_runs_unconfirmed_ = 0;
   frames_since_detection_ = 0;
@@ -598,7 +605,12 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
           last_confirmed_s_ = stamp_s;
           detector_runs_unconfirmed_ = 0;
           if (class_id_ < 0) class_id_ = best->class_id;
-          size_disagreements_ = best_iou < config_.resize_below_iou ? size_disagreements_ + 1 : 0;
+          const double area_ratio = best->box_px.area() / std::max(tracked_box.area(), 1e-9);
+          const double scale_ratio =
+              std::sqrt(std::max(area_ratio, 1.0 / std::max(area_ratio, 1e-18)));
+          const bool size_wrong =
+              best_iou < config_.resize_below_iou && scale_ratio >= config_.resize_min_scale_ratio;
+          size_disagreements_ = size_wrong ? size_disagreements_ + 1 : 0;
           const bool resize = size_disagreements_ >= config_.resize_after_detections;
           if ((best_iou >= config_.reinit_on_detection_iou || resize) &&
               startBox(bgr, best->box_px)) {
@@ -613,22 +625,56 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
           // The tracked box no longer looks like the target, and a detection inside the gate
           // does: the tracker may have slid onto background. Several in a row -> switch. (Only
           // when the tracked box itself looks wrong: a neighbour walking beside the target can
-          // look as much like it as the target does.)
+          // look as much like it as the target does; but once the detector has not confirmed
+          // the tracked box switch_after_unconfirmed_detections times in a row, a rival is
+          // taken whatever the tracked box's thumbnail says.)
           const double tracked_app = out.appearance;
+          const bool persistently_unconfirmed =
+              config_.switch_after_unconfirmed_detections > 0 &&
+              detector_runs_unconfirmed_ >= config_.switch_after_unconfirmed_detections;
           const bool tracked_looks_wrong = tracked_app < config_.reacquire_min_appearance;
+          // A tracker that has been sliding for a while is far from the target by now: the
+          // gate grows with the time unconfirmed as it does with the time lost.
+          const double rival_gate_px =
+              persistently_unconfirmed
+                  ? std::max(gate_px, diag * (config_.reacquire_distance_diagonals +
+                                              config_.reacquire_gate_growth_per_s *
+                                                  std::max(0.0, stamp_s - last_confirmed_s_)))
+                  : gate_px;
           const Detection* rival = nullptr;
-          double rival_app = -2;
+          double rival_cost = 0;
           for (const Detection& d : dets) {
             if (!classMatches(d.class_id) || iou(d.box_px, tracked_box) > 0 || !size_ok(d))
               continue;
-            if (distance(d) > gate_px) continue;
+            const double dist = distance(d);
+            if (dist > rival_gate_px) continue;
             const double a = appearanceOf(bgr, d.box_px);
+            double cost = 0;
             if (tracked_looks_wrong && a >= config_.reacquire_min_appearance &&
-                a > tracked_app + 0.1 && a > rival_app) {
-              rival = &d, rival_app = a;
+                a > tracked_app + 0.1) {
+              cost = -a;  // looks more like the target than the tracked box: best look first
+            } else if (persistently_unconfirmed && last_rival_box_ &&
+                       std::hypot(centreOf(d.box_px).x - centreOf(*last_rival_box_).x,
+                                  centreOf(d.box_px).y - centreOf(*last_rival_box_).y) <=
+                           std::hypot(last_rival_box_->width, last_rival_box_->height)) {
+              // The colour thumbnail cannot tell the target from the ground it is on (on
+              // drone footage the box's thumbnail is mostly background): what speaks for the
+              // detection is that it is there run after run, where the track was, while the
+              // tracked box is never confirmed. Nearest first, after any good-looking one.
+              cost = dist / std::max(rival_gate_px, 1e-9);
+            } else if (persistently_unconfirmed) {
+              cost = 1 + dist / std::max(rival_gate_px, 1e-9);  // a first sighting: not yet
+            } else {
+              continue;
             }
+            if (!rival || cost < rival_cost) rival = &d, rival_cost = cost;
           }
-          contradictions_ = rival ? contradictions_ + 1 : 0;
+          // Consecutive runs with a rival; one that has only persistence for it (not its
+          // look) must be the same detection chained run to run (centre within its diagonal of
+          // the last one), else it starts the count again.
+          const bool chained = rival && rival_cost < 1;
+          contradictions_ = chained ? contradictions_ + 1 : (rival ? 1 : 0);
+          last_rival_box_ = rival ? std::optional<cv::Rect2d>(rival->box_px) : std::nullopt;
           if (rival && contradictions_ >= config_.max_unconfirmed_detections &&
               startBox(bgr, rival->box_px)) {
             tracked_box = rival->box_px;

@@ -191,6 +191,9 @@ const config::Fields<VisionConfig>& visionConfigFields() {
             [](V& c, const config::Value& v) {
               c.localizer.tracker.target_class = classFromName(std::get<std::string>(v), true);
             })
+        .number("tracker.switch_after_unconfirmed_detections",
+                t(&T::switch_after_unconfirmed_detections), "", closed(0, 1000),
+                "unconfirmed runs after which a contradicting detection is a rival anyway")
         .number("tracker.min_target_height_px", t(&T::min_target_height_px), "px", closed(0, 10000),
                 "smaller detections are not acquired")
         .flag("tracker.roi_detection", t(&T::roi_detection),
@@ -203,6 +206,8 @@ const config::Fields<VisionConfig>& visionConfigFields() {
               "a detection centred inside the tracked box confirms it (wrong size)")
         .number("tracker.resize_below_iou", t(&T::resize_below_iou), "", closed(0, 1),
                 "confirmations below this IoU count towards re-sizing the box")
+        .number("tracker.resize_min_scale_ratio", t(&T::resize_min_scale_ratio), "", closed(1, 100),
+                "... if the detection's size differs by this linear factor")
         .number("tracker.resize_after_detections", t(&T::resize_after_detections), "",
                 closed(1, 1000), "that many in a row: re-initialise on the detection's box")
         .number("tracker.max_unconfirmed_s", t(&T::max_unconfirmed_s), "s", closed(0, 3600),
@@ -210,10 +215,10 @@ const config::Fields<VisionConfig>& visionConfigFields() {
         .flag("tracker.learn_appearance_only_when_confirmed",
               t(&T::learn_appearance_only_when_confirmed),
               "learn the thumbnail only on frames a detection confirmed")
-        .number("tracker.acquire_confirmations", t(&T::acquire_confirmations), "",
-                closed(1, 1000), "detector runs in a row that must see a new, unforecast target")
-        .number("tracker.reacquire_gate_sigmas", t(&T::reacquire_gate_sigmas), "",
-                leftOpen(0, 100), "re-acquisition gate in forecast sigmas (image)");
+        .number("tracker.acquire_confirmations", t(&T::acquire_confirmations), "", closed(1, 1000),
+                "detector runs in a row that must see a new, unforecast target")
+        .number("tracker.reacquire_gate_sigmas", t(&T::reacquire_gate_sigmas), "", leftOpen(0, 100),
+                "re-acquisition gate in forecast sigmas (image)");
 
     f.section("ground", "ray-casting the box to the ground");
     f.number(

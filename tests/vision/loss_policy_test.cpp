@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include "cinepilot/vision/dnn_detector.hpp"  // iou
 #include "cinepilot/vision/tracker.hpp"
 #include "cinepilot/vision/tracking_metrics.hpp"
 
@@ -98,6 +99,87 @@ TEST(LossPolicyTest, ContainingDetectionResizesAWrongSizedBox) {
   out = plain.update(img, 0.1);
   EXPECT_FALSE(out.associated);
   EXPECT_EQ(plain.stats().resizes, 0);
+}
+
+TEST(LossPolicyTest, LooseDetectorBoxesOfTheRightTargetDoNotResizeIt) {
+  // NanoDet's boxes of a person seen obliquely from a drone are ~1.4x the true box (shadow,
+  // legs): IoU < 0.5 with a right-sized tracked box, run after run. Adopting one made CSRT
+  // drift off the person on UAV123 person12_1 (docs/vision.md); a box only re-sizes when the
+  // size is off by resize_min_scale_ratio (1.6) or more.
+  const cv::Rect box(200, 140, 40, 80);
+  const cv::Mat img = texturedFrame(box);
+  auto det = std::make_shared<ScriptedDetector>();
+  TrackerConfig c;
+  c.backend = "kcf";
+  c.detect_every_n_frames = 1;
+  const cv::Rect2d loose(190, 135, 75, 90);  // contains the box; IoU 0.47, 1.45x its size
+  ASSERT_LT(iou(loose, cv::Rect2d(box)), 0.5);
+  det->next = {{loose, 0, 0.8}};
+  ActorTracker tracker(c, det);
+  tracker.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  for (int i = 1; i <= 6; ++i) {
+    const TrackOutput out = tracker.update(img, 0.1 * i);
+    ASSERT_TRUE(out.valid) << i;
+    EXPECT_TRUE(out.associated) << i;  // it still confirms the track
+    EXPECT_NEAR(out.box_px.width, box.width, 4.0) << i;
+  }
+  EXPECT_EQ(tracker.stats().resizes, 0);
+
+  // Judged by the IoU alone (the rule before), the same boxes re-size the track.
+  c.resize_min_scale_ratio = 1.0;
+  ActorTracker by_iou(c, det);
+  by_iou.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  TrackOutput last;
+  for (int i = 1; i <= 6; ++i) last = by_iou.update(img, 0.1 * i);
+  EXPECT_EQ(by_iou.stats().resizes, 1);  // on run 2; then the box is the detection's
+  EXPECT_NEAR(last.box_px.width, loose.width, 4.0);
+}
+
+TEST(LossPolicyTest, NeverConfirmedTrackerSwitchesToADetectionThatPersists) {
+  // The tracker holds a texture the detector never confirms, and the detector sees a person
+  // 140 px away run after run. The colour thumbnails cannot tell (the detection looks less like
+  // the designated target than the tracked box does): what decides is persistence. After
+  // switch_after_unconfirmed_detections (3) unconfirmed runs the detection is a rival; seen
+  // again where it was (chained), the tracker switches to it.
+  const cv::Rect box(180, 120, 60, 80);
+  const cv::Mat img = texturedFrame(box);
+  auto det = std::make_shared<ScriptedDetector>();
+  TrackerConfig c;
+  c.backend = "kcf";
+  c.detect_every_n_frames = 1;
+  const cv::Rect2d person(320, 122, 60, 78);
+  det->next = {{person, 0, 0.8}};
+  ActorTracker tracker(c, det);
+  tracker.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  int switched_at = -1;
+  for (int i = 1; i <= 8 && switched_at < 0; ++i) {
+    const TrackOutput out = tracker.update(img, 0.1 * i);
+    ASSERT_TRUE(out.valid) << i;
+    EXPECT_GT(out.appearance, c.reacquire_min_appearance) << i;  // the tracked box looks right
+    if (tracker.stats().switches_to_detection == 1) {
+      switched_at = i;
+      EXPECT_NEAR(out.box_px.x, person.x, 1.0);
+    }
+  }
+  // Unconfirmed on runs 1, 2, 3; a rival from run 3; the same one again on run 4.
+  EXPECT_EQ(switched_at, 4);
+
+  // Switched off, the tracker keeps its box.
+  c.switch_after_unconfirmed_detections = 0;
+  ActorTracker loyal(c, det);
+  loyal.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  for (int i = 1; i <= 8; ++i) EXPECT_NEAR(loyal.update(img, 0.1 * i).box_px.x, box.x, 4.0) << i;
+  EXPECT_EQ(loyal.stats().switches_to_detection, 0);
+
+  // A detection that is somewhere else on every run is not persistent: no switch.
+  c.switch_after_unconfirmed_detections = 3;
+  ActorTracker steady(c, det);
+  steady.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  for (int i = 1; i <= 8; ++i) {
+    det->next = {{i % 2 == 0 ? person : cv::Rect2d(60, 240, 60, 78), 0, 0.8}};
+    EXPECT_NEAR(steady.update(img, 0.1 * i).box_px.x, box.x, 4.0) << i;
+  }
+  EXPECT_EQ(steady.stats().switches_to_detection, 0);
 }
 
 TEST(LossPolicyTest, UnconfirmedTrackerBoxIsDeclaredLost) {
@@ -216,6 +298,12 @@ TEST(LossPolicyTest, RejectsBadPolicyConfig) {
   EXPECT_THROW(BoxTracker{c}, std::invalid_argument);
   c = TrackerConfig{};
   c.resize_after_detections = 0;
+  EXPECT_THROW(BoxTracker{c}, std::invalid_argument);
+  c = TrackerConfig{};
+  c.resize_min_scale_ratio = 0.9;
+  EXPECT_THROW(BoxTracker{c}, std::invalid_argument);
+  c = TrackerConfig{};
+  c.switch_after_unconfirmed_detections = -1;
   EXPECT_THROW(BoxTracker{c}, std::invalid_argument);
   c = TrackerConfig{};
   c.acquire_confirmations = 0;

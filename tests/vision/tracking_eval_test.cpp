@@ -1,6 +1,7 @@
 // One-pass evaluation pieces (metrics, ground-truth parser, image-sequence reader), the
 // re-acquisition policy (gate, appearance, loss bookkeeping) and the tracker on a few frames
-// of real drone footage (UAV123 person12_1, skipped when the shared data is absent).
+// of real drone footage (UAV123 person12_1, skipped when the shared data is absent), and the
+// whole one-pass run of that sequence with the detector against the drone-footage bar.
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -15,6 +16,7 @@
 #include "cinepilot/vision/frame_reader.hpp"
 #include "cinepilot/vision/tracker.hpp"
 #include "cinepilot/vision/tracking_metrics.hpp"
+#include "test_data.hpp"
 
 namespace cinepilot::vision {
 namespace {
@@ -30,8 +32,8 @@ TEST(OnePassMetricsTest, HandComputedTinyTrack) {
   // Frame 2: target absent (not scored). Frame 3: tracker reported nothing (fails).
   const Boxes truth = {cv::Rect2d(0, 0, 10, 10), cv::Rect2d(10, 0, 10, 10), std::nullopt,
                        cv::Rect2d(0, 0, 20, 20)};
-  const Boxes pred = {cv::Rect2d(0, 0, 10, 10), cv::Rect2d(15, 0, 10, 10),
-                      cv::Rect2d(50, 50, 5, 5), std::nullopt};
+  const Boxes pred = {cv::Rect2d(0, 0, 10, 10), cv::Rect2d(15, 0, 10, 10), cv::Rect2d(50, 50, 5, 5),
+                      std::nullopt};
   const OnePassMetrics m = evaluateOnePass(pred, truth);
   EXPECT_EQ(m.frames_scored, 3);
   EXPECT_EQ(m.frames_absent, 1);
@@ -80,8 +82,9 @@ Boxes parse(const std::string& text) {
 }
 
 TEST(GroundTruthParserTest, CommaTabSpaceAndAbsentRows) {
-  const Boxes b = parse("1,2,3,4\n5\t6\t7\t8\n9 10 11 12\n1.5, 2.5,  3.5 ,4.5\r\nNaN,NaN,NaN,NaN\n"
-                        "0,0,0,0\n3,4,0,9\n\n");
+  const Boxes b = parse(
+      "1,2,3,4\n5\t6\t7\t8\n9 10 11 12\n1.5, 2.5,  3.5 ,4.5\r\nNaN,NaN,NaN,NaN\n"
+      "0,0,0,0\n3,4,0,9\n\n");
   ASSERT_EQ(b.size(), 7u);
   EXPECT_EQ(*b[0], cv::Rect2d(1, 2, 3, 4));
   EXPECT_EQ(*b[1], cv::Rect2d(5, 6, 7, 8));
@@ -120,9 +123,10 @@ TEST(GroundTruthParserTest, BadLinesNameTheLine) {
 class FrameReaderTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = std::filesystem::temp_directory_path() /
-           ("cinepilot_frames_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
-            "_" + std::to_string(reinterpret_cast<uintptr_t>(this)));
+    dir_ =
+        std::filesystem::temp_directory_path() /
+        ("cinepilot_frames_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) +
+         "_" + std::to_string(reinterpret_cast<uintptr_t>(this)));
     std::filesystem::create_directories(dir_);
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
@@ -234,7 +238,8 @@ TEST(ReacquisitionTest, RefusesANearbyBoxThatLooksDifferent) {
   // Target: a red figure. While it is hidden a blue figure stands next to where it was.
   auto det = std::make_shared<ScriptedDetector>();
   const cv::Rect2d red_box(100, 50, 20, 40), blue_box(112, 52, 20, 40);
-  det->script = {{{red_box, 0, 0.8}}, {{blue_box, 0, 0.9}}, {{red_box + cv::Point2d(3, 0), 0, 0.8}}};
+  det->script = {
+      {{red_box, 0, 0.8}}, {{blue_box, 0, 0.9}}, {{red_box + cv::Point2d(3, 0), 0, 0.8}}};
   TrackerConfig c;
   c.backend = "none";
   ActorTracker tracker(c, det);
@@ -302,7 +307,7 @@ TEST(DroneFootageTest, Person12FirstFramesStayWithinTwentyPixels) {
   ASSERT_TRUE(reader) << err;
   constexpr int kFrames = 40;
   ASSERT_GE(truth.size(), static_cast<size_t>(kFrames));
-  TrackerConfig c;  // defaults: what flies
+  TrackerConfig c;                   // defaults: what flies
   ActorTracker tracker(c, nullptr);  // the visual tracker alone: no detector to rescue it
   ReadFrame f;
   Boxes pred;
@@ -321,10 +326,56 @@ TEST(DroneFootageTest, Person12FirstFramesStayWithinTwentyPixels) {
   }
   ASSERT_EQ(pred.size(), static_cast<size_t>(kFrames));
   const OnePassMetrics m = evaluateOnePass(pred, Boxes(truth.begin(), truth.begin() + kFrames));
-  std::printf("[ drone ] person12_1 first %d frames: worst centre error %.1f px, precision %.2f, "
-              "success %.2f\n", kFrames, worst, m.precision, m.success);
+  std::printf(
+      "[ drone ] person12_1 first %d frames: worst centre error %.1f px, precision %.2f, "
+      "success %.2f\n",
+      kFrames, worst, m.precision, m.success);
   EXPECT_LE(worst, 20.0);
   EXPECT_GE(m.success, 0.8);
+}
+
+TEST(DroneFootageTest, Person12WholeSequenceWithTheDetectorMeetsTheBar) {
+  // The one-pass protocol as vision_replay runs it (designation in frame 0, then the default
+  // tracker + NanoDet every 5th frame, ROI detection, loss policy) over all 201 frames,
+  // against the bar for drone footage of walking people: precision @20 px >= 0.8, success
+  // @IoU 0.5 >= 0.6. With the 18 Dec resize rule (IoU alone) this scored 0.43 / 0.39: a loose
+  // detector box re-sized the track and CSRT slid off the person (docs/vision.md).
+  const std::string seq = std::string(CINEPILOT_SHARED_DATA_DIR) + "/video/uav123/person12_1";
+  if (!std::filesystem::exists(seq + "/groundtruth_rect.txt")) {
+    GTEST_SKIP() << "UAV123 person12_1 not found under " << seq
+                 << " (the shared read-only data folder beside the checkout)";
+  }
+  ASSERT_TRUE(std::filesystem::exists(test::modelPath())) << test::kFetchHint;
+  const Boxes truth = loadGroundTruth(seq + "/groundtruth_rect.txt");
+  std::string err;
+  auto reader = FrameReader::open(seq + "/img/%06d.jpg", &err);
+  ASSERT_TRUE(reader) << err;
+  DetectorConfig dc;
+  dc.dnn.model_path = test::modelPath();
+  std::shared_ptr<Detector> detector = makeDetector(dc, &err);
+  ASSERT_TRUE(detector) << err;
+  ActorTracker tracker(TrackerConfig{}, detector);
+  ReadFrame f;
+  Boxes pred;
+  for (int i = 0; reader->next(f); ++i) {
+    ASSERT_FALSE(f.corrupt) << f.source;
+    if (i == 0) {
+      tracker.setTarget(f.bgr, Detection{*truth[0], -1, 1.0}, 0.0);
+      pred.push_back(truth[0]);
+      continue;
+    }
+    const TrackOutput out = tracker.update(f.bgr, 0.1 * i);
+    pred.push_back(out.valid ? std::optional<cv::Rect2d>(out.box_px) : std::nullopt);
+  }
+  ASSERT_EQ(pred.size(), truth.size());
+  const OnePassMetrics m = evaluateOnePass(pred, truth);
+  std::printf(
+      "[ drone ] person12_1 whole sequence with NanoDet: precision %.3f, success %.3f, "
+      "AUC %.3f, %d losses, %d resizes, %d switches\n",
+      m.precision, m.success, m.auc, tracker.stats().losses, tracker.stats().resizes,
+      tracker.stats().switches_to_detection);
+  EXPECT_GE(m.precision, 0.8);
+  EXPECT_GE(m.success, 0.6);
 }
 
 }  // namespace

@@ -80,6 +80,14 @@ struct TrackerConfig {
   /// correlates < reacquire_min_appearance) this many detector runs in a row makes the tracker
   /// switch to it (>= 1).
   int max_unconfirmed_detections = 2;
+  /// After this many detector runs in a row that did not confirm the tracked box, a
+  /// contradicting detection (as above: class, gate, size, looking like the target) is a rival
+  /// even while the tracked box still correlates with the target's thumbnail: CSRT sliding
+  /// onto the ground beside a walking person keeps a correlation of 0.3-0.5 while the detector
+  /// sees the person 60-300 px away run after run (UAV123 person12_1, docs/vision.md). A
+  /// target that is really detected confirms the track and resets the count, so a neighbour
+  /// is only taken when the target itself is missed this many times. 0 disables (>= 0).
+  int switch_after_unconfirmed_detections = 3;
   /// A detection of the target's class whose centre lies inside the tracked box (and not
   /// overlapping any better) confirms the track even below min_association_iou: the tracker
   /// holds the target but with the wrong size (KCF keeps its initial size; an actor riding
@@ -90,6 +98,12 @@ struct TrackerConfig {
   /// box whose size has gone wrong is corrected, while single bad detector boxes are not
   /// adopted (on oblique drone views NanoDet's boxes are worse than CSRT's; docs/vision.md).
   double resize_below_iou = 0.5;
+  /// ... and only when the detection's size differs from the tracked box's by at least this
+  /// linear factor (sqrt of the area ratio, either way; >= 1). A box whose size has gone wrong
+  /// is off by 2-4x (forest_biker: 2.5); NanoDet's boxes of a walking person seen obliquely
+  /// from a drone are 1.4x the true box (UAV123 person12_1), and adopting one of them made
+  /// CSRT drift off the person 5 s later (docs/vision.md).
+  double resize_min_scale_ratio = 1.6;
   int resize_after_detections = 2;  ///< (>= 1)
   /// [s] The visual tracker's box is trusted only if a detection confirmed it within this
   /// time, once the detector has run at least twice since: KCF / CSRT slide onto a trunk or
@@ -266,6 +280,7 @@ class ActorTracker {
   int frames_since_detection_ = 0;
   int detector_runs_while_lost_ = 0;
   int contradictions_ = 0;
+  std::optional<cv::Rect2d> last_rival_box_;  ///< the last run's rival (chaining)
   int size_disagreements_ = 0;
   std::optional<Detection> pending_;  ///< candidate target seen by pending_runs_ runs in a row
   int pending_runs_ = 0;
