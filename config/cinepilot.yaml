@@ -46,6 +46,8 @@ planner:
   restart_probe_iterations: 3
   max_speed_mps: 12.0           # [m/s] the vehicle's speed limit: faster segments pay the speed cost
   lambda_speed: 10.0            # speed-limit weight (0 = off)
+  actor_standoff_m: 4.0         # [m] horizontal stand-off from the actor (<= half the shot's distance)
+  lambda_standoff: 100.0        # stand-off weight (0 = off)
   obstacle_escalations: 2       # descents with l2 x factor after an uncertified result (0 = off)
   obstacle_escalation_factor: 10.0
 

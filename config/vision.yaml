@@ -81,6 +81,9 @@ vision:
     reset_after_s: 3.0
     person_centre_height_m: 0.9
     vehicle_centre_height_m: 0.75
+  measurement_max_unconfirmed_s: 0.0   # 0: off here; flight default 0.4 s
+  measurement_border_px: 0.0           # 0: off here; flight default 2 px
+  measure_confirming_detection: true   # the filter measures the confirming detection's box
   heading:
     velocity_min_speed_mps: 0.4
     velocity_min_sigma_rad: 0.05

@@ -12,6 +12,7 @@ cinepilot_add_library(planning
     obstacle.cpp
     occlusion.cpp
     speed_limit.cpp
+    actor_standoff.cpp
     planning_problem.cpp
     cholmod_solver.cpp
     trajectory_planner.cpp

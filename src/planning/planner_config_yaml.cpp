@@ -133,6 +133,12 @@ const config::Fields<PlannerConfig>& plannerConfigFields() {
             "lambda_speed", [](P& c) -> double& { return c.lambda_speed; }, "", closed(0, 1e6),
             "speed-limit weight (0 = off)")
         .number(
+            "actor_standoff_m", [](P& c) -> double& { return c.actor_standoff_m; }, "m",
+            closed(0, 100), "horizontal stand-off from the actor's forecast (<= half the shot's)")
+        .number(
+            "lambda_standoff", [](P& c) -> double& { return c.lambda_standoff; }, "",
+            closed(0, 1e6), "actor stand-off weight (0 = off)")
+        .number(
             "obstacle_escalations", [](P& c) -> int& { return c.obstacle_escalations; }, "",
             closed(0, 10), "descents with a heavier obstacle weight after an uncertified result")
         .number(

@@ -167,6 +167,8 @@ std::optional<std::string> PlannerConfig::validate() const {
     return e;
   if ((e = checkRange("max_speed_mps", max_speed_mps, 0, 100, true))) return e;
   if ((e = checkRange("lambda_speed", lambda_speed, 0, 1e6))) return e;
+  if ((e = checkRange("actor_standoff_m", actor_standoff_m, 0, 100))) return e;
+  if ((e = checkRange("lambda_standoff", lambda_standoff, 0, 1e6))) return e;
   if ((e = checkInt("obstacle_escalations", obstacle_escalations, 0, 10))) return e;
   if ((e = checkRange("obstacle_escalation_factor", obstacle_escalation_factor, 1, 1e4))) return e;
   return std::nullopt;
@@ -194,6 +196,7 @@ std::string PlannerConfig::toString() const {
      << " polish_warm_starts=" << polish_warm_starts
      << " start_velocity_continuity=" << start_velocity_continuity
      << " max_speed_mps=" << max_speed_mps << " lambda_speed=" << lambda_speed
+     << " actor_standoff_m=" << actor_standoff_m << " lambda_standoff=" << lambda_standoff
      << " obstacle_escalations=" << obstacle_escalations
      << " obstacle_escalation_factor=" << obstacle_escalation_factor;
   return os.str();

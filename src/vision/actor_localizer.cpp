@@ -108,15 +108,19 @@ FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
   last_track_id_ = r.track.track_id;
   r.measurement_withheld = r.track.valid && config_.measurement_max_unconfirmed_s > 0 &&
                            stamp_s - last_confirmed_s_ > config_.measurement_max_unconfirmed_s;
+  // The box the filter is given: the confirming detection's when there is one.
+  r.measured_box_px = config_.measure_confirming_detection && r.track.confirming_box_px
+                          ? *r.track.confirming_box_px
+                          : r.track.box_px;
   if (r.track.valid && !r.measurement_withheld && config_.measurement_border_px > 0) {
-    const cv::Rect2d& b = r.track.box_px;
+    const cv::Rect2d& b = r.measured_box_px;
     const double m = config_.measurement_border_px;
     r.measurement_clipped =
         b.x < m || b.x + b.width > camera_.width_px - m || b.y + b.height > camera_.height_px - m;
   }
   if (r.track.valid && !r.measurement_withheld && !r.measurement_clipped) {
     const auto t0 = Clock::now();
-    r.ground = projector_.projectBox(r.track.box_px, T_W_C);
+    r.ground = projector_.projectBox(r.measured_box_px, T_W_C);
     r.times_ms.ground_projection = msSince(t0);
   }
 

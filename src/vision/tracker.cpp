@@ -612,9 +612,11 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
               best_iou < config_.resize_below_iou && scale_ratio >= config_.resize_min_scale_ratio;
           size_disagreements_ = size_wrong ? size_disagreements_ + 1 : 0;
           const bool resize = size_disagreements_ >= config_.resize_after_detections;
+          out.confirming_box_px = best->box_px;
           if ((best_iou >= config_.reinit_on_detection_iou || resize) &&
               startBox(bgr, best->box_px)) {
             tracked_box = best->box_px;
+            out.confirming_box_px.reset();
             if (resize) {
               ++stats_.resizes;
               size_disagreements_ = 0;

@@ -305,7 +305,12 @@ const config::Fields<VisionConfig>& visionConfigFields() {
             "measurement_border_px",
             [](V & c) -> auto& { return c.localizer.measurement_border_px; }, "px", closed(0, 1000),
             "a tracked box this close to the image's left, right or bottom edge steers the "
-            "gimbal but is not used by the filter (0 = off)");
+            "gimbal but is not used by the filter (0 = off)")
+        .flag(
+            "measure_confirming_detection",
+            [](V & c) -> auto& { return c.localizer.measure_confirming_detection; },
+            "the filter measures the confirming detection's box, not the tracker's, when one "
+            "confirmed it this frame");
 
     f.section("heading", "the actor's heading estimators");
     f.number(

@@ -3,10 +3,11 @@
 #include <functional>
 #include <random>
 
-#include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
+#include <Eigen/Eigenvalues>
 
 #include "cinepilot/core/primitive_field.hpp"
+#include "cinepilot/planning/actor_standoff.hpp"
 #include "cinepilot/planning/obstacle.hpp"
 #include "cinepilot/planning/occlusion.hpp"
 #include "cinepilot/planning/planning_problem.hpp"
@@ -108,8 +109,8 @@ TEST(SmoothnessCost, GradientMatchesFiniteDifferences) {
     const Eigen::MatrixX3d q = randomMatrix(rng, kN, -2, 2);
     Eigen::MatrixX3d g;
     cost.evaluate(q, q0, &g);
-    const auto fd = numericGradient([&](const Eigen::MatrixX3d& x) { return cost.evaluate(x, q0); },
-                                    q, 1e-4);
+    const auto fd =
+        numericGradient([&](const Eigen::MatrixX3d& x) { return cost.evaluate(x, q0); }, q, 1e-4);
     EXPECT_LT(relativeError(g, fd), kGradientRelTol);
   }
 }
@@ -296,6 +297,45 @@ TEST(SpeedLimitCost, GradientMatchesFiniteDifferences) {
     ASSERT_GT(speedLimitCost(q, q0, kDt, 12.0, &g), 0);
     const auto fd = numericGradient(
         [&](const Eigen::MatrixX3d& x) { return speedLimitCost(x, q0, kDt, 12.0); }, q);
+    EXPECT_LT(relativeError(g, fd), kGradientRelTol);
+  }
+}
+
+TEST(ActorStandoffCost, HandValueHorizontalOnlyAndTheShotsOwnDistance) {
+  // Two waypoints over an actor at the origin: 1 m beside it (3 m inside a 4 m stand-off),
+  // and 5 m away (outside). n - 1 = 1.
+  Eigen::MatrixX3d q(2, 3), a(2, 3);
+  q << 1, 0, 4, 0, 5, 4;
+  a << 0, 0, 1, 0, 0, 1;
+  const Eigen::VectorXd r = Eigen::VectorXd::Constant(2, 4.0);
+  Eigen::MatrixX3d g;
+  EXPECT_NEAR(actorStandoffCost(q, a, r, &g), 0.5 * 3.0 * 3.0, 1e-12);
+  EXPECT_NEAR(g(0, 0), -3.0, 1e-12);  // pushed away from the actor, horizontally only
+  EXPECT_EQ(g(0, 2), 0.0);
+  EXPECT_EQ(g.row(1).norm(), 0.0);
+  // Height does not count: the same waypoint 30 m up is still 1 m beside the actor.
+  q(0, 2) = 30;
+  EXPECT_NEAR(actorStandoffCost(q, a, r), 4.5, 1e-12);
+  // The stand-off is at most half the shot's horizontal distance: a 3 m shot gets 1.5 m,
+  // an overhead shot none.
+  Eigen::MatrixX3d s(2, 3);
+  s << 3, 0, 4, 0, 0, 9;
+  const Eigen::VectorXd per = standoffPerWaypoint(s, a, 4.0);
+  EXPECT_NEAR(per(0), 1.5, 1e-12);
+  EXPECT_NEAR(per(1), 0.0, 1e-12);
+  EXPECT_NEAR(standoffPerWaypoint(s * 10, a, 4.0)(0), 4.0, 1e-12);
+}
+
+TEST(ActorStandoffCost, GradientMatchesFiniteDifferences) {
+  std::mt19937 rng(17);
+  for (int trial = 0; trial < 3; ++trial) {
+    const Eigen::MatrixX3d actor = randomMatrix(rng, kN, -2, 2);
+    const Eigen::MatrixX3d q = actor + randomMatrix(rng, kN, -5, 5);  // some inside 4 m
+    const Eigen::VectorXd r = Eigen::VectorXd::Constant(kN, 4.0);
+    Eigen::MatrixX3d g;
+    ASSERT_GT(actorStandoffCost(q, actor, r, &g), 0);
+    const auto fd = numericGradient(
+        [&](const Eigen::MatrixX3d& x) { return actorStandoffCost(x, actor, r); }, q);
     EXPECT_LT(relativeError(g, fd), kGradientRelTol);
   }
 }

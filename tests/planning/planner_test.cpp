@@ -764,5 +764,35 @@ TEST(TrajectoryPlannerSpeedLimit, AFarViewpointIsApproachedAtTheVehiclesSpeed) {
   EXPECT_LT(fastest[1], 1.15 * limit);
 }
 
+TEST(TrajectoryPlannerStandoff, AShotAcrossTheActorGoesRoundIt) {
+  // The drone is on the actor's right and the shot is on its left: the shortest way to the
+  // viewpoint passes over the actor (0.3 m beside it). With the stand-off cost the plan goes
+  // round at about min(actor_standoff_m, half the shot's 7.5 m) = 3.76 m.
+  PrimitiveField field;
+  field.add(Sphere{Eigen::Vector3d(-30, -30, 3), 0.5});  // something, out of the way
+  field.finalize();
+  const Eigen::Vector3d start(0.3, -7.5, 4);
+  const ActorForecast forecast = staticActor(100, Eigen::Vector3d(0, 0, kActorZ));
+  double closest[2] = {0, 0};
+  for (const int on : {0, 1}) {
+    PlannerConfig config;
+    config.lambda_standoff = on ? PlannerConfig{}.lambda_standoff : 0.0;
+    TrajectoryPlanner planner(config);
+    const PlanResult r = planner.plan(start, forecast, ShotSpec::preset("left"), field);
+    ASSERT_NE(r.status, PlanStatus::InvalidInput) << r.message;
+    closest[on] = 1e9;
+    for (int k = 0; k < config.n; ++k) {
+      closest[on] = std::min(
+          closest[on], std::hypot(r.trajectory.waypoints(k, 0), r.trajectory.waypoints(k, 1)));
+    }
+    const Eigen::RowVector3d last = r.trajectory.waypoints.row(config.n - 1);
+    std::printf("lambda_standoff %.0f: closest horizontal approach %.2f m, end (%.1f, %.1f)\n",
+                config.lambda_standoff, closest[on], last.x(), last.y());
+    EXPECT_GT(last.y(), 6.0);  // it still gets to the shot
+  }
+  EXPECT_LT(closest[0], 1.0);  // the case the cost is for
+  EXPECT_GT(closest[1], 3.0);
+}
+
 }  // namespace
 }  // namespace cinepilot::planning

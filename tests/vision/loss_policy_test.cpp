@@ -122,6 +122,9 @@ TEST(LossPolicyTest, LooseDetectorBoxesOfTheRightTargetDoNotResizeIt) {
     ASSERT_TRUE(out.valid) << i;
     EXPECT_TRUE(out.associated) << i;  // it still confirms the track
     EXPECT_NEAR(out.box_px.width, box.width, 4.0) << i;
+    // ... and is reported as the confirming sighting (what the filter measures, by default).
+    ASSERT_TRUE(out.confirming_box_px) << i;
+    EXPECT_EQ(*out.confirming_box_px, loose) << i;
   }
   EXPECT_EQ(tracker.stats().resizes, 0);
 
@@ -130,7 +133,11 @@ TEST(LossPolicyTest, LooseDetectorBoxesOfTheRightTargetDoNotResizeIt) {
   ActorTracker by_iou(c, det);
   by_iou.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
   TrackOutput last;
-  for (int i = 1; i <= 6; ++i) last = by_iou.update(img, 0.1 * i);
+  for (int i = 1; i <= 6; ++i) {
+    last = by_iou.update(img, 0.1 * i);
+    // Re-sized onto the detection on run 2: the box is the detection's, no separate sighting.
+    EXPECT_EQ(last.confirming_box_px.has_value(), i != 2) << i;
+  }
   EXPECT_EQ(by_iou.stats().resizes, 1);  // on run 2; then the box is the detection's
   EXPECT_NEAR(last.box_px.width, loose.width, 4.0);
 }

@@ -1,8 +1,8 @@
 #pragma once
 /// @file
-/// The total planning cost `J = J_smooth + l1 J_shot + l2 J_obs + l3 J_occ + l_v J_speed` with its
-/// exact gradient, for fixed data (start, actor, viewpoints, map). The planner evaluates it; the
-/// benchmark hands the same function to Ceres.
+/// The total planning cost `J = J_smooth + l1 J_shot + l2 J_obs + l3 J_occ + l_v J_speed +
+/// l_s J_standoff` with its exact gradient, for fixed data (start, actor, viewpoints, map). The
+/// planner evaluates it; the benchmark hands the same function to Ceres.
 ///
 /// Thread-safety: `evaluate` uses scratch buffers; one instance per thread. The map and data
 /// passed to `setData` are borrowed / copied respectively; the map must outlive the calls.
@@ -61,7 +61,8 @@ class PlanningProblem {
   Eigen::MatrixX3d actor_xyz_, viewpoints_;
   const SignedDistanceField* map_ = nullptr;
   double obstacle_scale_ = 1.0;
-  Eigen::MatrixX3d g_smooth_, g_shot_, g_obs_, g_occ_, g_speed_;
+  Eigen::VectorXd standoff_m_;  ///< per waypoint (standoffPerWaypoint)
+  Eigen::MatrixX3d g_smooth_, g_shot_, g_obs_, g_occ_, g_speed_, g_standoff_;
 };
 
 }  // namespace cinepilot::planning

@@ -153,6 +153,12 @@ struct PlannerConfig {
   /// Weight of the speed-limit cost; 0 = off. [0, 1e6].
   double lambda_speed = 10.0;
 
+  /// [m] horizontal stand-off from the actor's forecast (actor_standoff.hpp), at most half the
+  /// shot's own horizontal distance per waypoint. [0, 100].
+  double actor_standoff_m = 4.0;
+  /// Weight of the stand-off cost; 0 = off. [0, 1e6].
+  double lambda_standoff = 100.0;
+
   /// Penalty escalation: when the result is not certified clear (pathCertifiedClear), descend
   /// again from it with the obstacle weight l2 multiplied by `obstacle_escalation_factor`,
   /// up to this many times (each time by the factor again), until it is. The obstacle cost's
@@ -182,7 +188,8 @@ enum class PlanStatus { Converged, IterationLimit, InvalidInput };
 /// l3*occlusion` (the terms themselves are unweighted).
 struct CostTerms {
   double smooth = 0, shot = 0, obstacle = 0, occlusion = 0, total = 0;
-  double speed = 0;  ///< speed-limit term (speed_limit.hpp), weighted by lambda_speed in total
+  double speed = 0;     ///< speed-limit term (speed_limit.hpp), weighted by lambda_speed in total
+  double standoff = 0;  ///< actor stand-off term (actor_standoff.hpp), by lambda_standoff
 };
 
 struct PlanResult {

@@ -31,8 +31,8 @@ struct ActorLocalizerConfig {
   /// Pick the filter's motion model from the tracked class (CV for people, CTRV for vehicles);
   /// false keeps filter.model.
   bool auto_motion_model = true;
-  double person_centre_height_m = 0.9;   ///< [m] forecast z above the ground for people
-  double vehicle_centre_height_m = 0.75; ///< [m] ... for vehicles (CTRV classes)
+  double person_centre_height_m = 0.9;    ///< [m] forecast z above the ground for people
+  double vehicle_centre_height_m = 0.75;  ///< [m] ... for vehicles (CTRV classes)
   /// [s] A tracked box that no detection has confirmed for longer than this is not given to
   /// the filter (it coasts on its motion model) nor to the gimbal (it aims at the forecast),
   /// while the tracker still follows it. When the actor passes behind a trunk, KCF / CSRT slide
@@ -46,8 +46,16 @@ struct ActorLocalizerConfig {
   /// 7 m across the track, and the estimate coasted away for good). Such a box still steers
   /// the gimbal but is not given to the filter. 0 = off.
   double measurement_border_px = 0.0;
+  /// On a frame where a detection confirmed the tracked box, the filter is given the
+  /// detection's box (its bottom centre ray-cast to the ground) instead of the visual
+  /// tracker's. The tracker keeps its own box (re-sizing it to every detection makes CSRT
+  /// learn the background of a loose box and drift: UAV123 person12_1, docs/vision.md), but
+  /// its size then drifts by up to the re-size threshold (1.6x), and the bottom edge of a box
+  /// 1.5x too tall is a quarter of its height below the feet: metres on the ground at a low
+  /// tilt. The detection is an independent sighting of the actor each time.
+  bool measure_confirming_detection = true;
   VelocityHeadingConfig velocity_heading;
-  bool use_cnn_heading = false;          ///< build a CnnHeadingEstimator from cnn_heading
+  bool use_cnn_heading = false;  ///< build a CnnHeadingEstimator from cnn_heading
   CnnHeadingConfig cnn_heading;
   GimbalControllerConfig gimbal;
 };
@@ -70,19 +78,22 @@ struct StageTimesMs {
 
 struct FrameResult {
   double stamp_s = 0;
-  TrackOutput track;                          ///< box, state, class, detector flags
-  std::optional<GroundHit> ground;            ///< world measurement (box bottom on the ground)
+  TrackOutput track;                ///< box, state, class, detector flags
+  std::optional<GroundHit> ground;  ///< world measurement (box bottom on the ground)
   Eigen::Matrix2d measurement_cov = Eigen::Matrix2d::Zero();  ///< [m^2] its noise
-  bool measurement_accepted = false;          ///< the filter took it (not gated out)
+  bool measurement_accepted = false;  ///< the filter took it (not gated out)
   /// The box was tracked but not used (unconfirmed for measurement_max_unconfirmed_s).
   bool measurement_withheld = false;
   /// The box was tracked and steers the gimbal, but is cut by the image border
   /// (measurement_border_px) and was not given to the filter.
   bool measurement_clipped = false;
+  /// [px] the box given to the filter (ActorLocalizerConfig::measure_confirming_detection):
+  /// the confirming detection's, else track.box_px.
+  cv::Rect2d measured_box_px;
   std::optional<HeadingMeasurement> heading_cnn;
   std::optional<HeadingMeasurement> heading_velocity;
   bool filter_initialised = false;
-  ActorState state;                           ///< filtered state (valid if filter_initialised)
+  ActorState state;  ///< filtered state (valid if filter_initialised)
   StageTimesMs times_ms;
 };
 

@@ -200,6 +200,9 @@ struct TrackOutput {
   bool detector_on_roi = false;  ///< ... on a crop around the forecast (detector_roi_px)
   cv::Rect detector_roi_px;
   bool associated = false;  ///< a detection confirmed the track this frame
+  /// The detection that confirmed the tracked box this frame (its own box: box_px stays the
+  /// visual tracker's); empty when none did, or when the box was re-initialised on it.
+  std::optional<cv::Rect2d> confirming_box_px;
   bool reacquired = false;  ///< the target was lost and is back this frame
   bool lost = false;        ///< state == kLost
   /// [s] stamp of the first frame without the target (NaN unless lost)
