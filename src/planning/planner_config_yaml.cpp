@@ -144,7 +144,15 @@ const config::Fields<PlannerConfig>& plannerConfigFields() {
         .number(
             "obstacle_escalation_factor",
             [](P& c) -> double& { return c.obstacle_escalation_factor; }, "", closed(1, 1e4),
-            "obstacle weight factor of each escalation");
+            "obstacle weight factor of each escalation")
+        .number(
+            "escalate_below_clearance_m",
+            [](P& c) -> double& { return c.escalate_below_clearance_m; }, "m", closed(0, 100),
+            "escalate certified results closer to the map than this too (0 = off)")
+        .number(
+            "escalate_clearance_horizon_s",
+            [](P& c) -> double& { return c.escalate_clearance_horizon_s; }, "s", leftOpen(0, 3600),
+            "... over the plan's first this many seconds");
     return f;
   }();
   return fields;

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <ctime>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <utility>
@@ -171,6 +172,9 @@ std::optional<std::string> PlannerConfig::validate() const {
   if ((e = checkRange("lambda_standoff", lambda_standoff, 0, 1e6))) return e;
   if ((e = checkInt("obstacle_escalations", obstacle_escalations, 0, 10))) return e;
   if ((e = checkRange("obstacle_escalation_factor", obstacle_escalation_factor, 1, 1e4))) return e;
+  if ((e = checkRange("escalate_below_clearance_m", escalate_below_clearance_m, 0, 100))) return e;
+  if ((e = checkRange("escalate_clearance_horizon_s", escalate_clearance_horizon_s, 0, 3600, true)))
+    return e;
   return std::nullopt;
 }
 
@@ -198,7 +202,9 @@ std::string PlannerConfig::toString() const {
      << " max_speed_mps=" << max_speed_mps << " lambda_speed=" << lambda_speed
      << " actor_standoff_m=" << actor_standoff_m << " lambda_standoff=" << lambda_standoff
      << " obstacle_escalations=" << obstacle_escalations
-     << " obstacle_escalation_factor=" << obstacle_escalation_factor;
+     << " obstacle_escalation_factor=" << obstacle_escalation_factor
+     << " escalate_below_clearance_m=" << escalate_below_clearance_m
+     << " escalate_clearance_horizon_s=" << escalate_clearance_horizon_s;
   return os.str();
 }
 
@@ -399,18 +405,17 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
   // Upper bound of the trace length (no reallocation inside the loops): the starts and their
   // probes, the continued descent, the polish and the penalty escalations.
   const size_t starts = in.warm_started ? 2 : c.cold_starts.size();
-  result.cost_trace.reserve(
-      2 + starts * (1 + static_cast<size_t>(c.max_iterations)) +
-      (2 + static_cast<size_t>(c.obstacle_escalations)) * static_cast<size_t>(c.max_iterations) +
-      static_cast<size_t>(c.polish_iterations));
+  result.cost_trace.reserve(2 + starts * (1 + static_cast<size_t>(c.max_iterations)) +
+                            (2 + static_cast<size_t>(c.obstacle_escalations)) *
+                                static_cast<size_t>(c.max_iterations) +
+                            static_cast<size_t>(c.polish_iterations));
 
   // Covariant descent from s.q (its cost, terms and gradient already in the arguments).
   // Returns the number of accepted steps; sets `converged`.
   CostTerms terms, trial_terms;
   double clearance = 0, trial_clearance = 0;
   // `extra_backtracks` step halvings beyond max_backtracks (the penalty escalation's).
-  auto descend = [&](double* cost, bool* converged, int max_iterations,
-                     int extra_backtracks = 0) {
+  auto descend = [&](double* cost, bool* converged, int max_iterations, int extra_backtracks = 0) {
     const double max_step = 1.0 / c.eta;
     double step = max_step;
     int iterations = 0;
@@ -611,16 +616,14 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
         double q_star_cost = s.problem.evaluate(s.q, &terms, &s.grad, &clearance);
         ++result.cost_evaluations;
         if (std::isfinite(q_star_cost) && s.grad.allFinite()) {
-          const int probe =
-              descend(&q_star_cost, &converged,
-                      std::min(c.restart_probe_iterations, c.max_iterations));
+          const int probe = descend(&q_star_cost, &converged,
+                                    std::min(c.restart_probe_iterations, c.max_iterations));
           iterations += probe;
           if (q_star_cost < best_cost) {
             restart = true;
             result.restarted = true;
             if (!converged)
-              iterations +=
-                  descend(&q_star_cost, &converged, c.max_iterations - probe);
+              iterations += descend(&q_star_cost, &converged, c.max_iterations - probe);
             cost = q_star_cost;
           }
         }
@@ -641,9 +644,8 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
       if (!std::isfinite(start_cost) || !s.grad.allFinite()) continue;
       trace(start_cost);
       bool start_converged = false;
-      const int probe =
-          descend(&start_cost, &start_converged,
-                  std::min(c.cold_start_probe_iterations, c.max_iterations));
+      const int probe = descend(&start_cost, &start_converged,
+                                std::min(c.cold_start_probe_iterations, c.max_iterations));
       iterations += probe;
       if (!have_best || start_cost < best_cost) {
         save_best(start_cost, start_converged);
@@ -659,8 +661,7 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     }
     restore_best(&cost, &converged);
     result.cold_start = best_kind;
-    if (!converged)
-      iterations += descend(&cost, &converged, c.max_iterations - best_probe);
+    if (!converged) iterations += descend(&cost, &converged, c.max_iterations - best_probe);
   }
   result.iterations = iterations;
   result.status = converged ? PlanStatus::Converged : PlanStatus::IterationLimit;
@@ -672,10 +673,40 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
   }
 
   result.path_certified_clear = s.problem.pathCertifiedClear(s.q);
-  // Penalty escalation (PlannerConfig::obstacle_escalations): the uncertified result is the
-  // start of a descent with a heavier obstacle term.
+  // Penalty escalation (PlannerConfig::obstacle_escalations): the uncertified result, or the
+  // certified one that passes closer to the map than escalate_below_clearance_m (what the
+  // flight controller refuses to fly), is the start of a descent with a heavier obstacle term.
+  // Only the part the vehicle flies before the plans after this one take over
+  // (escalate_clearance_horizon_s) is checked: a trunk passed closely 5 s ahead is re-planned
+  // many times before it is reached, and escalating for it made the forest runs lag.
+  auto too_close = [&] {
+    if (!(c.escalate_below_clearance_m > 0)) return false;
+    const int k_max =
+        std::min(c.n, static_cast<int>(std::ceil(c.escalate_clearance_horizon_s / c.dt - 1e-9)));
+    // As the follower checks a path: a vehicle already nearer than the margin may fly on as
+    // long as it does not get nearer still (else every plan from beside a trunk escalates).
+    const double d_start = map.distance(in.start);
+    const double required = std::isfinite(d_start) ? std::min(c.escalate_below_clearance_m, d_start)
+                                                   : c.escalate_below_clearance_m;
+    Eigen::Vector3d prev = in.start;
+    for (int k = 0; k < k_max; ++k) {
+      const Eigen::Vector3d q = s.q.row(k).transpose();
+      const int samples = std::max(1, static_cast<int>(std::ceil((q - prev).norm() / 0.25)));
+      for (int j = 1; j <= samples; ++j) {
+        const double d = map.distance(prev + (static_cast<double>(j) / samples) * (q - prev));
+        if (!(d >= required)) return true;
+      }
+      prev = q;
+    }
+    return false;
+  };
+  const bool certified_before = result.path_certified_clear;
+  const Eigen::MatrixX3d q_before = certified_before ? s.q : Eigen::MatrixX3d();
+  const CostTerms terms_before = terms;
+  const double clearance_before = clearance;
   double scale = 1.0;
-  for (int k = 0; k < c.obstacle_escalations && !result.path_certified_clear; ++k) {
+  for (int k = 0; k < c.obstacle_escalations && (!result.path_certified_clear || too_close());
+       ++k) {
     scale *= c.obstacle_escalation_factor;
     s.problem.setObstacleWeightScale(scale);
     cost = s.problem.evaluate(s.q, &terms, &s.grad, &clearance);
@@ -685,10 +716,16 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     // The step starts at the covariant step of a gradient up to `scale` times larger: allow
     // the halvings that take it back to the usual size.
     const int extra = static_cast<int>(std::ceil(std::log2(scale)));
-    result.iterations +=
-        descend(&cost, &escalated_converged, c.max_iterations, extra);
+    result.iterations += descend(&cost, &escalated_converged, c.max_iterations, extra);
     ++result.obstacle_escalations;
     result.path_certified_clear = s.problem.pathCertifiedClear(s.q);
+  }
+  if (certified_before && !result.path_certified_clear) {
+    // Escalated for clearance, and lost the certificate: the certified plan is the better one.
+    s.q = q_before;
+    terms = terms_before;
+    clearance = clearance_before;
+    result.path_certified_clear = true;
   }
   result.cost = terms;
   result.min_clearance_m = clearance;

@@ -124,6 +124,8 @@ planning::PlannerConfig flightPlannerDefaults() {
   planning::PlannerConfig c;
   // Drone radius 0.35 m + half the diagonal of a 1 m voxel = 1.216 m (docs/design-notes.md).
   c.obstacle_inflation_m = planning::inflationForResolution(RuntimeConfig{}.drone_radius_m, 1.0);
+  // A certified plan the follower refuses (closer than its margin) is escalated too.
+  c.escalate_below_clearance_m = flightControlDefaults().safety_margin_m;
   return c;
 }
 
@@ -267,8 +269,9 @@ AppConfig loadAppConfig(const std::string& path) {
             line.compare(b, 3, "...") != 0;
     }
     if (!any)
-      throw std::invalid_argument(path + ": the config file is empty (no section); run without "
-                                         "--config for the defaults");
+      throw std::invalid_argument(path +
+                                  ": the config file is empty (no section); run without "
+                                  "--config for the defaults");
   }
   try {
     AppConfig cfg = parseAppConfig(text);

@@ -794,5 +794,71 @@ TEST(TrajectoryPlannerStandoff, AShotAcrossTheActorGoesRoundIt) {
   EXPECT_GT(closest[1], 3.0);
 }
 
+TEST(TrajectoryPlannerEscalation, ACertifiedPlanTooCloseToFlyIsEscalatedToo) {
+  // A sphere 0.4 m under the obstacle-free path (radius 1, centre 1.4 m below waypoint 6, 0.6 s
+  // ahead: inside the 1 s the check covers), a light obstacle weight (0.1): the plan bends a little
+  // and passes the sphere closer than the follower's 1 m margin while certified (clear of the zero
+  // level). The flight controller would refuse it (a poles_and_wires variant held 1.9 m from a pole
+  // for 70 s). With escalate_below_clearance_m = 1 the planner escalates it as well.
+  const Eigen::Vector3d start(0, 0, 4);
+  const ActorForecast forecast = staticActor(100, Eigen::Vector3d(30, -8, kActorZ));
+  PlannerConfig free_config;
+  free_config.lambda_obstacle = 0;
+  PrimitiveField empty;
+  empty.add(Sphere{Eigen::Vector3d(-60, -60, 3), 0.5});
+  empty.finalize();
+  const PlanResult free_plan =
+      TrajectoryPlanner(free_config).plan(start, forecast, ShotSpec::preset("left"), empty);
+  const Eigen::Vector3d mid = free_plan.trajectory.waypoints.row(6).transpose();
+  PrimitiveField field;
+  field.add(Sphere{mid - Eigen::Vector3d(0, 0, 1.4), 1.0});
+  field.finalize();
+  double closest[2] = {0, 0};
+  int escalations[2] = {0, 0};
+  bool certified[2] = {false, false};
+  for (const int on : {0, 1}) {
+    PlannerConfig config;
+    config.lambda_obstacle = 0.1;
+    config.escalate_below_clearance_m = on ? 1.0 : 0.0;
+    const PlanResult r =
+        TrajectoryPlanner(config).plan(start, forecast, ShotSpec::preset("left"), field);
+    ASSERT_NE(r.status, PlanStatus::InvalidInput) << r.message;
+    closest[on] = 1e9;
+    for (int k = 0; k <= 300; ++k) {  // the path, densely, after the start
+      const double t = k / 300.0 * (config.n - 1);
+      const int i = std::min(static_cast<int>(t), config.n - 2);
+      const double f = t - i;
+      const Eigen::Vector3d p = (1 - f) * r.trajectory.waypoints.row(i).transpose() +
+                                f * r.trajectory.waypoints.row(i + 1).transpose();
+      closest[on] = std::min(closest[on], field.distance(p));
+    }
+    escalations[on] = r.obstacle_escalations;
+    certified[on] = r.path_certified_clear;
+    std::printf("escalate_below_clearance_m %.0f: closest %.2f m, %d escalations, certified %d\n",
+                config.escalate_below_clearance_m, closest[on], escalations[on], certified[on]);
+  }
+  EXPECT_TRUE(certified[0]);
+  EXPECT_LT(closest[0], 1.0);  // the case: certified, and closer than the follower flies
+  EXPECT_EQ(escalations[0], 0);
+  EXPECT_TRUE(certified[1]);
+  EXPECT_GE(escalations[1], 1);
+  EXPECT_GT(closest[1], 1.0);
+
+  // The same sphere under waypoint 30 (3 s ahead) is beyond escalate_clearance_horizon_s
+  // (1 s): later plans deal with it, this one is not escalated.
+  PrimitiveField far_field;
+  far_field.add(Sphere{Eigen::Vector3d(free_plan.trajectory.waypoints.row(30).transpose()) -
+                           Eigen::Vector3d(0, 0, 1.4),
+                       1.0});
+  far_field.finalize();
+  PlannerConfig config;
+  config.lambda_obstacle = 0.1;
+  config.escalate_below_clearance_m = 1.0;
+  const PlanResult far =
+      TrajectoryPlanner(config).plan(start, forecast, ShotSpec::preset("left"), far_field);
+  EXPECT_EQ(far.obstacle_escalations, 0);
+  EXPECT_TRUE(far.path_certified_clear);
+}
+
 }  // namespace
 }  // namespace cinepilot::planning

@@ -169,6 +169,17 @@ struct PlannerConfig {
   int obstacle_escalations = 2;
   /// Factor of each escalation. [1, 1e4].
   double obstacle_escalation_factor = 10.0;
+  /// [m] Escalate a certified result too, when its closest obstacle sample is nearer than
+  /// this (the flight controller refuses setpoints and paths nearer than its safety margin,
+  /// and a certified plan it will not fly deadlocks the vehicle beside a pole: a poles_and_wires
+  /// variant held 1.9 m from a pole for 70 s). If the escalated descent loses the certificate,
+  /// the certified plan is kept. 0 = off (library); the flight defaults use the controller's
+  /// safety margin. [0, 100].
+  double escalate_below_clearance_m = 0.0;
+  /// [s] ... checked over the plan's first this many seconds only (from the start to the
+  /// waypoint at this time, sampled every 0.25 m): what is flown before later plans take over.
+  /// (0, 3600].
+  double escalate_clearance_horizon_s = 1.0;
 
   /// Upper bound of n * (obstacle_samples_per_segment + occlusion_samples).
   static constexpr long kMaxMapSamples = 2'000'000;
