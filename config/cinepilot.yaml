@@ -50,7 +50,7 @@ planner:
   lambda_standoff: 100.0        # stand-off weight (0 = off)
   obstacle_escalations: 2       # descents with l2 x factor after an uncertified result (0 = off)
   obstacle_escalation_factor: 10.0
-  escalate_below_clearance_m: 1.0   # [m] escalate certified plans closer than this too (flight: control.safety_margin_m)
+  escalate_below_clearance_m: 0.0   # [m] escalate certified plans closer than this too (0 = off; docs/planning.md)
   escalate_clearance_horizon_s: 1.0 # [s] ... over the plan's first this many seconds
 
 vision:

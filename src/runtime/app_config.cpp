@@ -124,8 +124,8 @@ planning::PlannerConfig flightPlannerDefaults() {
   planning::PlannerConfig c;
   // Drone radius 0.35 m + half the diagonal of a 1 m voxel = 1.216 m (docs/design-notes.md).
   c.obstacle_inflation_m = planning::inflationForResolution(RuntimeConfig{}.drone_radius_m, 1.0);
-  // A certified plan the follower refuses (closer than its margin) is escalated too.
-  c.escalate_below_clearance_m = flightControlDefaults().safety_margin_m;
+  // Not escalate_below_clearance_m: measured, it does not reliably free a vehicle held beside a
+  // pole and it costs forest runs (docs/planning.md, "Certified but too close to fly").
   return c;
 }
 

@@ -173,8 +173,8 @@ struct PlannerConfig {
   /// this (the flight controller refuses setpoints and paths nearer than its safety margin,
   /// and a certified plan it will not fly deadlocks the vehicle beside a pole: a poles_and_wires
   /// variant held 1.9 m from a pole for 70 s). If the escalated descent loses the certificate,
-  /// the certified plan is kept. 0 = off (library); the flight defaults use the controller's
-  /// safety margin. [0, 100].
+  /// the certified plan is kept. 0 = off (library and flight defaults: measured, it freed that
+  /// variant but not the original scenario, and cost forest runs; docs/planning.md). [0, 100].
   double escalate_below_clearance_m = 0.0;
   /// [s] ... checked over the plan's first this many seconds only (from the start to the
   /// waypoint at this time, sampled every 0.25 m): what is flown before later plans take over.
