@@ -7,10 +7,10 @@
 ///
 ///     J_standoff = 1 / (n - 1) * sum_i 0.5 * max(0, r_i - d_i)^2
 ///
+/// (the shot-quality cost's normalisation), C^1 and zero while every waypoint keeps its r_i.
 /// The planning problem uses r_i = min(actor_standoff_m, half the horizontal distance of
 /// viewpoint i from the actor), so the stand-off never pushes against the shot's own distance
-/// (an overhead shot has none).
-/// (the shot-quality cost's normalisation), C^1 and zero while every waypoint keeps r. None of
+/// (an overhead shot has none). None of
 /// the four costs of the paper keeps the drone off the actor itself: the shot cost pulls it to
 /// a viewpoint 6-10 m away, but when the actor turns towards that side the forecast (straight
 /// on) and the drone's plan let the two meet. In forest_biker the drone passed 0.4-2.5 m beside

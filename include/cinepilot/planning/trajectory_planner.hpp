@@ -169,12 +169,13 @@ struct PlannerConfig {
   int obstacle_escalations = 2;
   /// Factor of each escalation. [1, 1e4].
   double obstacle_escalation_factor = 10.0;
-  /// [m] Escalate a certified result too, when its closest obstacle sample is nearer than
-  /// this (the flight controller refuses setpoints and paths nearer than its safety margin,
-  /// and a certified plan it will not fly deadlocks the vehicle beside a pole: a poles_and_wires
-  /// variant held 1.9 m from a pole for 70 s). If the escalated descent loses the certificate,
-  /// the certified plan is kept. 0 = off (library and flight defaults: measured, it freed that
-  /// variant but not the original scenario, and cost forest runs; docs/planning.md). [0, 100].
+  /// [m] Escalate a certified result too, when its first escalate_clearance_horizon_s come
+  /// nearer the map than this, or than the start if that is nearer (the flight controller refuses
+  /// setpoints and paths nearer than its safety margin, and a certified plan it will not fly
+  /// deadlocks the vehicle beside a pole: a poles_and_wires variant held 1.9 m from a pole for 70
+  /// s). If the escalated descent loses the certificate, the certified plan is kept. 0 = off
+  /// (library and flight defaults: measured, it freed that variant but not the original scenario,
+  /// and cost forest runs; docs/planning.md). [0, 100].
   double escalate_below_clearance_m = 0.0;
   /// [s] ... checked over the plan's first this many seconds only (from the start to the
   /// waypoint at this time, sampled every 0.25 m): what is flown before later plans take over.
