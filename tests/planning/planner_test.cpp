@@ -27,6 +27,15 @@ ActorForecast staticActor(int n, const Eigen::Vector3d& p, double t0 = 0, double
   return f;
 }
 
+// A field with one small sphere far from everything the tests fly through ("something, out of
+// the way": the planner wants a map; these tests want it empty).
+PrimitiveField openField(const Eigen::Vector3d& sphere_centre = Eigen::Vector3d(-30, -30, 3)) {
+  PrimitiveField field;
+  field.add(Sphere{sphere_centre, 0.5});
+  field.finalize();
+  return field;
+}
+
 // An actor moving along +x at `speed` from x0 at time t0.
 ActorForecast movingActor(int n, double t0, double speed, double dt = 0.1) {
   ActorForecast f;
@@ -738,9 +747,7 @@ TEST(TrajectoryPlannerEscalation, CertifiedPlansAreNotEscalated) {
 // A viewpoint 60 m away, from rest: without the speed-limit cost the plan asks for far more
 // than the vehicle can fly; with it the segments stay near max_speed_mps (a soft limit).
 TEST(TrajectoryPlannerSpeedLimit, AFarViewpointIsApproachedAtTheVehiclesSpeed) {
-  PrimitiveField field;
-  field.add(Sphere{Eigen::Vector3d(-30, -30, 3), 0.5});  // something, out of the way
-  field.finalize();
+  const PrimitiveField field = openField();
   const Eigen::Vector3d start(0, 0, 4);
   const ActorForecast forecast = staticActor(100, Eigen::Vector3d(60, -8, kActorZ));
   double fastest[2] = {0, 0};
@@ -768,9 +775,7 @@ TEST(TrajectoryPlannerStandoff, AShotAcrossTheActorGoesRoundIt) {
   // The drone is on the actor's right and the shot is on its left: the shortest way to the
   // viewpoint passes over the actor (0.3 m beside it). With the stand-off cost the plan goes
   // round at about min(actor_standoff_m, half the shot's 7.5 m) = 3.76 m.
-  PrimitiveField field;
-  field.add(Sphere{Eigen::Vector3d(-30, -30, 3), 0.5});  // something, out of the way
-  field.finalize();
+  const PrimitiveField field = openField();
   const Eigen::Vector3d start(0.3, -7.5, 4);
   const ActorForecast forecast = staticActor(100, Eigen::Vector3d(0, 0, kActorZ));
   double closest[2] = {0, 0};
@@ -804,9 +809,7 @@ TEST(TrajectoryPlannerEscalation, ACertifiedPlanTooCloseToFlyIsEscalatedToo) {
   const ActorForecast forecast = staticActor(100, Eigen::Vector3d(30, -8, kActorZ));
   PlannerConfig free_config;
   free_config.lambda_obstacle = 0;
-  PrimitiveField empty;
-  empty.add(Sphere{Eigen::Vector3d(-60, -60, 3), 0.5});
-  empty.finalize();
+  const PrimitiveField empty = openField(Eigen::Vector3d(-60, -60, 3));
   const PlanResult free_plan =
       TrajectoryPlanner(free_config).plan(start, forecast, ShotSpec::preset("left"), empty);
   const Eigen::Vector3d mid = free_plan.trajectory.waypoints.row(6).transpose();

@@ -46,6 +46,14 @@ cv::Mat texturedFrame(const cv::Rect& box) {
   return img;
 }
 
+/// KCF with the detector on every frame: each update is one detector run.
+TrackerConfig kcfDetectingEveryFrame() {
+  TrackerConfig c;
+  c.backend = "kcf";
+  c.detect_every_n_frames = 1;
+  return c;
+}
+
 TEST(LossSummaryTest, CountsLossesReacquisitionTimesAndTheOpenLoss) {
   std::vector<TrackFrame> f;
   // Not held before the first acquisition (no loss), then held, lost 0.3 s, held, lost to the end.
@@ -75,9 +83,7 @@ TEST(LossPolicyTest, ContainingDetectionResizesAWrongSizedBox) {
   const cv::Rect big(180, 120, 100, 120);
   const cv::Mat img = texturedFrame(big);
   auto det = std::make_shared<ScriptedDetector>();
-  TrackerConfig c;
-  c.backend = "kcf";
-  c.detect_every_n_frames = 1;
+  TrackerConfig c = kcfDetectingEveryFrame();
   ActorTracker tracker(c, det);
   tracker.setTarget(img, Detection{cv::Rect2d(big), 1, 0.9}, 0.0);
   const cv::Rect2d small(215, 160, 30, 40);  // centre inside the big box, IoU 0.1
@@ -109,9 +115,7 @@ TEST(LossPolicyTest, LooseDetectorBoxesOfTheRightTargetDoNotResizeIt) {
   const cv::Rect box(200, 140, 40, 80);
   const cv::Mat img = texturedFrame(box);
   auto det = std::make_shared<ScriptedDetector>();
-  TrackerConfig c;
-  c.backend = "kcf";
-  c.detect_every_n_frames = 1;
+  TrackerConfig c = kcfDetectingEveryFrame();
   const cv::Rect2d loose(190, 135, 75, 90);  // contains the box; IoU 0.47, 1.45x its size
   ASSERT_LT(iou(loose, cv::Rect2d(box)), 0.5);
   det->next = {{loose, 0, 0.8}};
@@ -151,9 +155,7 @@ TEST(LossPolicyTest, NeverConfirmedTrackerSwitchesToADetectionThatPersists) {
   const cv::Rect box(180, 120, 60, 80);
   const cv::Mat img = texturedFrame(box);
   auto det = std::make_shared<ScriptedDetector>();
-  TrackerConfig c;
-  c.backend = "kcf";
-  c.detect_every_n_frames = 1;
+  TrackerConfig c = kcfDetectingEveryFrame();
   const cv::Rect2d person(320, 122, 60, 78);
   det->next = {{person, 0, 0.8}};
   ActorTracker tracker(c, det);

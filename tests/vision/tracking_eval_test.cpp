@@ -292,39 +292,60 @@ TEST(ReacquisitionTest, DetectorEveryFrameWhileLostUnlessDisabled) {
 }
 
 // ------------------------------------------------------------------------------------------
-// Real drone footage: UAV123 person12_1, first frames
+// Real drone footage: UAV123 person12_1
 // ------------------------------------------------------------------------------------------
 
+const std::string& person12Dir() {
+  static const std::string dir =
+      std::string(CINEPILOT_SHARED_DATA_DIR) + "/video/uav123/person12_1";
+  return dir;
+}
+
+bool havePerson12() { return std::filesystem::exists(person12Dir() + "/groundtruth_rect.txt"); }
+
+/// The one-pass protocol on person12_1: `truth[0]` designated in frame 0, then `tracker` on the
+/// next frames, up to `max_frames` in all (< 0: the whole sequence). `outputs[0]` is the
+/// designation (valid, the true box).
+void runPerson12(ActorTracker* tracker, const Boxes& truth, int max_frames,
+                 std::vector<TrackOutput>* outputs) {
+  std::string err;
+  auto reader = FrameReader::open(person12Dir() + "/img/%06d.jpg", &err);
+  ASSERT_TRUE(reader) << err;
+  ReadFrame f;
+  for (int i = 0; (max_frames < 0 || i < max_frames) && reader->next(f); ++i) {
+    ASSERT_FALSE(f.corrupt) << f.source;
+    if (i == 0) {
+      tracker->setTarget(f.bgr, Detection{*truth[0], -1, 1.0}, 0.0);
+      TrackOutput designation;
+      designation.valid = true;
+      designation.box_px = *truth[0];
+      outputs->push_back(designation);
+      continue;
+    }
+    outputs->push_back(tracker->update(f.bgr, 0.1 * i));
+  }
+}
+
 TEST(DroneFootageTest, Person12FirstFramesStayWithinTwentyPixels) {
-  const std::string seq = std::string(CINEPILOT_SHARED_DATA_DIR) + "/video/uav123/person12_1";
-  if (!std::filesystem::exists(seq + "/groundtruth_rect.txt")) {
-    GTEST_SKIP() << "UAV123 person12_1 not found under " << seq
+  if (!havePerson12()) {
+    GTEST_SKIP() << "UAV123 person12_1 not found under " << person12Dir()
                  << " (the shared read-only data folder beside the checkout)";
   }
-  const Boxes truth = loadGroundTruth(seq + "/groundtruth_rect.txt");
-  std::string err;
-  auto reader = FrameReader::open(seq + "/img/%06d.jpg", &err);
-  ASSERT_TRUE(reader) << err;
+  const Boxes truth = loadGroundTruth(person12Dir() + "/groundtruth_rect.txt");
   constexpr int kFrames = 40;
   ASSERT_GE(truth.size(), static_cast<size_t>(kFrames));
   TrackerConfig c;                   // defaults: what flies
   ActorTracker tracker(c, nullptr);  // the visual tracker alone: no detector to rescue it
-  ReadFrame f;
+  std::vector<TrackOutput> outs;
+  ASSERT_NO_FATAL_FAILURE(runPerson12(&tracker, truth, kFrames, &outs));
+  ASSERT_EQ(outs.size(), static_cast<size_t>(kFrames));
   Boxes pred;
   double worst = 0;
-  for (int i = 0; i < kFrames && reader->next(f); ++i) {
-    ASSERT_FALSE(f.corrupt) << f.source;
-    if (i == 0) {
-      tracker.setTarget(f.bgr, Detection{*truth[0], -1, 1.0}, 0.0);
-      pred.push_back(truth[0]);
-      continue;
-    }
-    const TrackOutput out = tracker.update(f.bgr, 0.1 * i);
-    ASSERT_TRUE(out.valid) << "lost at frame " << i;
-    pred.push_back(out.box_px);
-    worst = std::max(worst, centreDistance(out.box_px, *truth[static_cast<size_t>(i)]));
+  for (size_t i = 0; i < outs.size(); ++i) {
+    ASSERT_TRUE(outs[i].valid) << "lost at frame " << i;
+    pred.push_back(outs[i].box_px);
+    worst = std::max(worst, centreDistance(outs[i].box_px, *truth[i]));
   }
-  ASSERT_EQ(pred.size(), static_cast<size_t>(kFrames));
   const OnePassMetrics m = evaluateOnePass(pred, Boxes(truth.begin(), truth.begin() + kFrames));
   std::printf(
       "[ drone ] person12_1 first %d frames: worst centre error %.1f px, precision %.2f, "
@@ -340,34 +361,25 @@ TEST(DroneFootageTest, Person12WholeSequenceWithTheDetectorMeetsTheBar) {
   // against the bar for drone footage of walking people: precision @20 px >= 0.8, success
   // @IoU 0.5 >= 0.6. With the 18 Dec resize rule (IoU alone) this scored 0.43 / 0.39: a loose
   // detector box re-sized the track and CSRT slid off the person (docs/vision.md).
-  const std::string seq = std::string(CINEPILOT_SHARED_DATA_DIR) + "/video/uav123/person12_1";
-  if (!std::filesystem::exists(seq + "/groundtruth_rect.txt")) {
-    GTEST_SKIP() << "UAV123 person12_1 not found under " << seq
+  if (!havePerson12()) {
+    GTEST_SKIP() << "UAV123 person12_1 not found under " << person12Dir()
                  << " (the shared read-only data folder beside the checkout)";
   }
   ASSERT_TRUE(std::filesystem::exists(test::modelPath())) << test::kFetchHint;
-  const Boxes truth = loadGroundTruth(seq + "/groundtruth_rect.txt");
+  const Boxes truth = loadGroundTruth(person12Dir() + "/groundtruth_rect.txt");
   std::string err;
-  auto reader = FrameReader::open(seq + "/img/%06d.jpg", &err);
-  ASSERT_TRUE(reader) << err;
   DetectorConfig dc;
   dc.dnn.model_path = test::modelPath();
   std::shared_ptr<Detector> detector = makeDetector(dc, &err);
   ASSERT_TRUE(detector) << err;
   ActorTracker tracker(TrackerConfig{}, detector);
-  ReadFrame f;
+  std::vector<TrackOutput> outs;
+  ASSERT_NO_FATAL_FAILURE(runPerson12(&tracker, truth, -1, &outs));
+  ASSERT_EQ(outs.size(), truth.size());
   Boxes pred;
-  for (int i = 0; reader->next(f); ++i) {
-    ASSERT_FALSE(f.corrupt) << f.source;
-    if (i == 0) {
-      tracker.setTarget(f.bgr, Detection{*truth[0], -1, 1.0}, 0.0);
-      pred.push_back(truth[0]);
-      continue;
-    }
-    const TrackOutput out = tracker.update(f.bgr, 0.1 * i);
+  for (const TrackOutput& out : outs) {
     pred.push_back(out.valid ? std::optional<cv::Rect2d>(out.box_px) : std::nullopt);
   }
-  ASSERT_EQ(pred.size(), truth.size());
   const OnePassMetrics m = evaluateOnePass(pred, truth);
   std::printf(
       "[ drone ] person12_1 whole sequence with NanoDet: precision %.3f, success %.3f, "
