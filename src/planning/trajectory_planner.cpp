@@ -700,7 +700,9 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     }
     return false;
   };
-  const bool certified_before = result.path_certified_clear;
+  // A certified plan is only ever escalated with escalate_below_clearance_m on: only then is
+  // there something to restore (and a copy to make on every plan).
+  const bool certified_before = result.path_certified_clear && c.escalate_below_clearance_m > 0;
   const Eigen::MatrixX3d q_before = certified_before ? s.q : Eigen::MatrixX3d();
   const CostTerms terms_before = terms;
   const double clearance_before = clearance;
