@@ -105,6 +105,8 @@ vision:
     heading_random_walk_radps: 0.5
     gate_chi2: 30.0
     reset_after_s: 3.0
+    coast_hold_s: 1.0             # [s] lost this long: the forecast velocity starts to decay
+    coast_velocity_tau_s: 0.0     # [s] ... with this time constant (0 = off: constant velocity)
     person_centre_height_m: 0.9
     vehicle_centre_height_m: 0.75
   heading:
@@ -147,6 +149,9 @@ runtime:
   max_estimate_age_s: 2.0       # [s] no plan on an older actor estimate (camera stalled)
   max_map_age_s: 3.0            # [s] no plan on an older map (LiDAR stalled)
   stage_stuck_after_s: 3.0      # [s] a stage holding one message longer withholds the watchdog
+  unstick_refusal: 0.5          # follower refusing this much of the recent past: plans keep
+                                #   its clearance (0 = off; docs/planning.md, "Unsticking")
+  refusal_time_constant_s: 1.0  # [s] time constant of that measure
 
 # Real camera (--camera v4l2:|gst:|file:). Without fx/fy/cx/cy the run uses a pinhole of 80 deg
 # horizontal field of view at the stream's size and warns. See docs/sensors.md.

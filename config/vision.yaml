@@ -79,6 +79,8 @@ vision:
     heading_random_walk_radps: 0.5
     gate_chi2: 30.0
     reset_after_s: 3.0
+    coast_hold_s: 1.0             # [s] lost this long: the forecast velocity starts to decay
+    coast_velocity_tau_s: 0.0     # [s] ... with this time constant (0 = off: constant velocity)
     person_centre_height_m: 0.9
     vehicle_centre_height_m: 0.75
   measurement_max_unconfirmed_s: 0.0   # 0: off here; flight default 0.4 s

@@ -455,7 +455,6 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
   if (ctx.simulated)
     planner_run.max_speed_mps = std::min(planner_run.max_speed_mps, scenario.drone.max_speed_mps);
   ctx.planner_config = planner_run.toString();
-  p.planning = std::make_unique<runtime::PlanningStage>(planner_run, plcfg);
   // The stopping guard's bounds follow from what this run flies on: the map's resolution (0
   // for the exact ground-truth field), the vehicle's radius and acceleration limit, and the
   // command latency (one control period + one executor step of latching).
@@ -467,7 +466,16 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
     ccfg.guard.max_accel_mps2 = scenario.drone.max_acceleration_mps2;
     ccfg.guard.decel_mps2 = std::min(ccfg.guard.decel_mps2, scenario.drone.max_acceleration_mps2);
   }
-  p.control = std::make_unique<runtime::ControlStage>(ccfg);
+  p.control = std::make_unique<runtime::ControlStage>(ccfg, rt.refusal_time_constant_s);
+  // Unsticking: the clearance the follower flies is the larger of its setpoint margin and the
+  // stopping guard's requirement (drone radius + the map's error bound).
+  if (rt.unstick_refusal > 0) {
+    plcfg.unstick_refusal = rt.unstick_refusal;
+    plcfg.unstick_clearance_m =
+        std::max(ccfg.safety_margin_m,
+                 ccfg.guard.enabled ? control::StoppingGuard(ccfg.guard).requiredClearance() : 0.0);
+  }
+  p.planning = std::make_unique<runtime::PlanningStage>(planner_run, plcfg);
   if (p.world) {
     p.evaluator = std::make_unique<SimEvaluator>(*p.world, ctx.shot, rt.drone_radius_m, p.fixed_map);
   }

@@ -367,6 +367,7 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
   j["plans_certified_clear"] = certified;
   j["plans_not_certified_clear"] = o.planning.not_certified;
   j["plans_published_prefix"] = o.planning.published_prefix;  // uncertified: certified prefix flown
+  j["plans_unstick"] = o.planning.unstick;  // made for the follower's clearance (refusing)
   j["plans_escalated"] = escalated;  // descended again with a heavier obstacle weight
   j["planning_skipped"] = {{"no_estimate", o.planning.no_estimate},
                            {"stale_estimate", o.planning.stale_estimate},
@@ -471,8 +472,12 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
   // Time series for the evaluation's plots (docs/evaluation.md).
   json plans_series = json::array(), actor_series = json::array(), drone_series = json::array();
   for (const auto& p : r.plans) {
-    plans_series.push_back({{"t", p.timestamp}, {"total", p.total}, {"solve_ms", p.solve_ms},
-                            {"certified", p.certified_clear}});
+    plans_series.push_back({{"t", p.timestamp},
+                            {"total", p.total},
+                            {"solve_ms", p.solve_ms},
+                            {"certified", p.certified_clear},
+                            {"escalations", p.obstacle_escalations},
+                            {"unstick", p.unstick}});
   }
   std::map<long long, Eigen::Vector2d> truth_at;
   std::map<long long, const Evaluation::FrameBoxTruth*> box_truth_at;

@@ -722,8 +722,10 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     ++result.obstacle_escalations;
     result.path_certified_clear = s.problem.pathCertifiedClear(s.q);
   }
-  if (certified_before && !result.path_certified_clear) {
-    // Escalated for clearance, and lost the certificate: the certified plan is the better one.
+  if (certified_before && (!result.path_certified_clear || too_close())) {
+    // Escalated for clearance, and lost the certificate or still too close: the certified
+    // plan is the better one (an escalation that does not reach the clearance only bends the
+    // plan away from the shot).
     s.q = q_before;
     terms = terms_before;
     clearance = clearance_before;

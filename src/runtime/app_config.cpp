@@ -49,7 +49,13 @@ const config::Fields<RuntimeConfig>& runtimeConfigFields() {
             "no plan on a map older than this")
         .number(
             "stage_stuck_after_s", [](R& c) -> double& { return c.stage_stuck_after_s; }, "s wall",
-            closed(0.5, 60), "a stage holding one message longer is stuck (watchdog withheld)");
+            closed(0.5, 60), "a stage holding one message longer is stuck (watchdog withheld)")
+        .number(
+            "unstick_refusal", [](R& c) -> double& { return c.unstick_refusal; }, "", closed(0, 1),
+            "follower refusing this much of the recent past: plans keep its clearance (0 = off)")
+        .number(
+            "refusal_time_constant_s", [](R& c) -> double& { return c.refusal_time_constant_s; },
+            "s", leftOpen(0, 60), "time constant of that measure of refusal");
     return f;
   }();
   return fields;

@@ -96,6 +96,7 @@ struct Tick {
   std::shared_ptr<const ActorEstimate> estimate;
   std::shared_ptr<const MapSnapshot> map;
   std::shared_ptr<const PlannedTrajectory> trajectory;
+  double follower_refusal = 0;  ///< ControlStage::refusal() after the previous control tick
 };
 
 // A scan for the mapping stage. In lock-step the driver also hands over the pose history as it
@@ -256,6 +257,9 @@ RunResult Executor::run(PipelineParts& parts) {
   // supervisor must not call into a source while that thread is inside next().
   std::atomic<bool> lidar_exhausted{false}, camera_exhausted{false};
   std::atomic<double> last_cost{0};
+  // ControlStage::refusal(), written by the control thread, read by the driver into each tick
+  // (the planning stage re-plans for the follower's clearance when it is high).
+  std::atomic<double> follower_refusal{0};
   std::atomic<std::size_t> plan_count{0};
   std::atomic<double> pipeline_now{t_first};
   std::size_t kept = 0;
@@ -333,6 +337,7 @@ RunResult Executor::run(PipelineParts& parts) {
         in.state = tick.state;
         in.estimate = tick.estimate;
         in.map = tick.map;
+        in.follower_refusal = tick.follower_refusal;
         PlanningStage::Output out = parts.planning->step(in);
         if (out.record) {
           result.plans.push_back(*out.record);
@@ -360,6 +365,7 @@ RunResult Executor::run(PipelineParts& parts) {
         in.trajectory = tick.trajectory;
         in.map = tick.map;
         const auto out = parts.control->step(in);
+        follower_refusal.store(parts.control->refusal(), std::memory_order_relaxed);
         if (observer) observer->onSetpoint(tick.t_s, out.setpoint);
         flight.sendSetpoint(out.setpoint);
       });
@@ -577,6 +583,7 @@ RunResult Executor::run(PipelineParts& parts) {
           tick.estimate = estimate_snapshot.load();
           tick.map = map_now;
           tick.trajectory = trajectory_snapshot.load();
+          tick.follower_refusal = follower_refusal.load(std::memory_order_relaxed);
           if (plan_due) {
             next_plan += plan_period;
             if (FaultReport* f = activeFault(FaultType::kPlannerStall, t)) {

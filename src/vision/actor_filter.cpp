@@ -126,10 +126,36 @@ void ActorFilter::predictState(double dt, Vec& x, Mat& P) const {
   P = F * P * F.transpose() + G * Qc * G.transpose();
 }
 
+void ActorFilter::predictCoasting(double dt, Vec& x, Mat& P) const {
+  // Sub-steps of at most 0.1 s: each a plain prediction followed by the decay of the velocity
+  // states (an Ornstein-Uhlenbeck velocity, discretised), applied to the covariance as well.
+  const double tau = config_.coast_velocity_tau_s;
+  const int steps = std::max(1, static_cast<int>(std::ceil(dt / 0.1)));
+  const double h = dt / steps;
+  const double e = std::exp(-h / tau);
+  Mat T = Mat::Identity();
+  if (config_.model == MotionModel::kConstantVelocity) {
+    T(2, 2) = T(3, 3) = e;
+  } else {
+    T(2, 2) = T(4, 4) = e;
+  }
+  for (int i = 0; i < steps; ++i) {
+    predictState(h, x, P);
+    x = T * x;
+    P = T * P * T.transpose();
+  }
+}
+
 void ActorFilter::predictTo(double stamp_s) {
   if (!initialised_ || !std::isfinite(stamp_s) || stamp_s <= stamp_s_) return;
   const double dt = stamp_s - stamp_s_;
-  predictState(dt, x_, P_);
+  const double coast_from = last_meas_s_ + config_.coast_hold_s;
+  if (config_.coast_velocity_tau_s > 0 && stamp_s > coast_from) {
+    predictState(std::max(0.0, coast_from - stamp_s_), x_, P_);
+    predictCoasting(stamp_s - std::max(stamp_s_, coast_from), x_, P_);
+  } else {
+    predictState(dt, x_, P_);
+  }
   if (config_.model == MotionModel::kConstantVelocity) {
     cv_yaw_var_ = std::min(
         cv_yaw_var_ + config_.heading_random_walk_radps * config_.heading_random_walk_radps * dt,

@@ -283,6 +283,10 @@ const config::Fields<VisionConfig>& visionConfigFields() {
                 "Mahalanobis gate of a measurement")
         .number("filter.reset_after_s", k(&F::reset_after_s), "s", leftOpen(0, 3600),
                 "no measurement this long: the filter restarts")
+        .number("filter.coast_hold_s", k(&F::coast_hold_s), "s", closed(0, 3600),
+                "no measurement this long: the unobserved actor's velocity starts to decay")
+        .number("filter.coast_velocity_tau_s", k(&F::coast_velocity_tau_s), "s", closed(0, 3600),
+                "time constant of that decay (0 = off: constant velocity while lost)")
         .number("filter.gate_max_rejections", k(&F::gate_max_rejections), "", closed(1, 1000),
                 "gated out this many times in a row: re-anchor on the next measurement")
         .number("filter.heading_hold_below_mps", k(&F::heading_hold_below_mps), "m/s",

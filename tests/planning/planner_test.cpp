@@ -861,6 +861,21 @@ TEST(TrajectoryPlannerEscalation, ACertifiedPlanTooCloseToFlyIsEscalatedToo) {
       TrajectoryPlanner(config).plan(start, forecast, ShotSpec::preset("left"), far_field);
   EXPECT_EQ(far.obstacle_escalations, 0);
   EXPECT_TRUE(far.path_certified_clear);
+
+  // A clearance the escalation cannot reach (8 m from a sphere 1.4 m under the path, within
+  // the first second): the escalated plans are tried and not kept, the plan is the usual one.
+  PlannerConfig usual_config;
+  usual_config.lambda_obstacle = 0.1;
+  PlannerConfig beyond_config = usual_config;
+  beyond_config.escalate_below_clearance_m = 8.0;
+  const PlanResult usual =
+      TrajectoryPlanner(usual_config).plan(start, forecast, ShotSpec::preset("left"), field);
+  const PlanResult beyond =
+      TrajectoryPlanner(beyond_config).plan(start, forecast, ShotSpec::preset("left"), field);
+  EXPECT_GE(beyond.obstacle_escalations, 1);
+  EXPECT_TRUE(beyond.path_certified_clear);
+  EXPECT_NEAR((beyond.trajectory.waypoints - usual.trajectory.waypoints).cwiseAbs().maxCoeff(), 0,
+              1e-12);
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "cinepilot/control/fixed_pose_flight.hpp"
+#include "cinepilot/core/primitive_field.hpp"
 #include "cinepilot/runtime/executor.hpp"
 
 namespace cinepilot::runtime {
@@ -297,6 +298,143 @@ TEST(PlanningStage, RefusesStaleInputs) {
   in.estimate = e;
   EXPECT_FALSE(stage.step(in).record);
   EXPECT_EQ(stage.counters().stale_estimate, 1u);
+}
+
+// A trunk (0.4 m radius) next to the straight line from a drone at the origin to a standing
+// actor's left viewpoint, on an exact field. Placed 2-3 m ahead, the plan bends round it but
+// keeps only 0.5-1.5 m in its first second (below the follower's 1.55 m).
+struct TrunkInTheWay {
+  explicit TrunkInTheWay(const Eigen::Vector2d& trunk_xy = Eigen::Vector2d(4.0, 1.2)) {
+    field->add(Cylinder{trunk_xy, 0.4, 0.0, 12.0});
+    field->finalize();
+  }
+  std::shared_ptr<PrimitiveField> field = std::make_shared<PrimitiveField>();
+  std::shared_ptr<MapSnapshot> map = [this] {
+    auto m = std::make_shared<MapSnapshot>();
+    m->field = field;
+    m->resolution_m = 0;
+    return m;
+  }();
+  std::shared_ptr<ActorEstimate> actor = [] {
+    auto e = std::make_shared<ActorEstimate>();
+    e->forecast.dt = 0.1;
+    e->forecast.poses.assign(111, Eigen::Vector4d(25, 0, 0.9, 0));  // heading +x: left is +y
+    return e;
+  }();
+  PlanningStage::Input input(double refusal) const {
+    PlanningStage::Input in;
+    in.state.position_W = Eigen::Vector3d(0, 0, 3.5);
+    in.state.velocity_W.setZero();
+    in.estimate = actor;
+    in.map = map;
+    in.follower_refusal = refusal;
+    return in;
+  }
+  /// Smallest field distance over the first `horizon_s` of a published plan (0.05 m steps).
+  double clearance(const PlannedTrajectory& p, double horizon_s) const {
+    double d = field->distance(p.q0_W);
+    Eigen::Vector3d prev = p.q0_W;
+    const int k_max = std::min<int>(p.trajectory.size(), std::ceil(horizon_s / p.trajectory.dt));
+    for (int k = 0; k < k_max; ++k) {
+      const Eigen::Vector3d q = p.trajectory.waypoints.row(k).transpose();
+      for (int j = 1; j <= 20; ++j) d = std::min(d, field->distance(prev + j / 20.0 * (q - prev)));
+      prev = q;
+    }
+    return d;
+  }
+};
+
+// The unsticking rule: while the follower refuses the plans (refusal >= unstick_refusal) and
+// the vehicle is held (slower than unstick_below_speed_mps), the planning stage escalates until
+// the plan's first second keeps the follower's clearance; otherwise the plan is the usual one.
+TEST(PlanningStage, WhileTheFollowerRefusesPlansKeepItsClearance) {
+  planning::PlannerConfig pc;
+  pc.obstacle_inflation_m = 1.2;
+  PlanningStage::Config c;
+  c.shot = ShotSpec::preset("left");
+  c.unstick_clearance_m = 1.55;
+  for (const Eigen::Vector2d trunk :
+       {Eigen::Vector2d(2.0, 0.6), Eigen::Vector2d(2.5, 0.6), Eigen::Vector2d(3.0, 0.9)}) {
+    SCOPED_TRACE(::testing::Message() << "trunk at " << trunk.transpose());
+    const TrunkInTheWay w(trunk);
+    PlanningStage calm(pc, c), stuck(pc, c);
+    const PlanningStage::Output usual = calm.step(w.input(0.2));
+    const PlanningStage::Output unstuck = stuck.step(w.input(0.9));
+    ASSERT_TRUE(usual.publish && unstuck.publish);
+    const double d_usual = w.clearance(*usual.publish, 1.0);
+    const double d_unstuck = w.clearance(*unstuck.publish, 1.0);
+    std::printf("trunk (%.1f, %.1f): first-second clearance usual %.3f m, unsticking %.3f m\n",
+                trunk.x(), trunk.y(), d_usual, d_unstuck);
+    EXPECT_LT(d_usual, c.unstick_clearance_m) << "the set-up no longer grazes the trunk";
+    EXPECT_GE(d_unstuck, c.unstick_clearance_m);
+    EXPECT_EQ(calm.counters().unstick, 0u);
+    EXPECT_EQ(stuck.counters().unstick, 1u);
+    EXPECT_GE(unstuck.record->obstacle_escalations, 1);
+    // Back to the usual plans once the follower flies them again.
+    ASSERT_TRUE(stuck.step(w.input(0.1)).record);
+    EXPECT_EQ(stuck.counters().unstick, 1u);
+  }
+  const TrunkInTheWay w(Eigen::Vector2d(2.5, 0.6));
+  // Refused while flying at speed (the guard braking, not a deadlock): the usual plan.
+  PlanningStage fast(pc, c);
+  PlanningStage::Input moving = w.input(1.0);
+  moving.state.velocity_W = Eigen::Vector3d(2.0, 0, 0);
+  ASSERT_TRUE(fast.step(moving).record);
+  EXPECT_EQ(fast.counters().unstick, 0u);
+  // Off: never.
+  PlanningStage::Config off = c;
+  off.unstick_clearance_m = 0;
+  PlanningStage never(pc, off);
+  ASSERT_TRUE(never.step(w.input(1.0)).publish);
+  EXPECT_EQ(never.counters().unstick, 0u);
+  // Bad settings are refused.
+  PlanningStage::Config bad = c;
+  bad.unstick_refusal = 0;
+  EXPECT_THROW(PlanningStage(pc, bad), std::invalid_argument);
+  bad = c;
+  bad.unstick_clearance_m = std::nan("");
+  EXPECT_THROW(PlanningStage(pc, bad), std::invalid_argument);
+  bad = c;
+  bad.unstick_below_speed_mps = 0;
+  EXPECT_THROW(PlanningStage(pc, bad), std::invalid_argument);
+}
+
+// ControlStage::refusal(): rises towards 1 while the follower refuses the plan (here: a
+// setpoint inside a trunk), falls back while it tracks one, and ignores holds for want of a
+// plan.
+TEST(ControlStage, RefusalMeasuresHowMuchOfTheRecentPastThePlanWasRefused) {
+  const TrunkInTheWay w;
+  ControlStage stage(control::TrajectoryFollower::Config{}, 1.0);
+  // A plan that holds at `goal` (every waypoint there).
+  auto plan_to = [](const Eigen::Vector3d& goal) {
+    auto p = std::make_shared<PlannedTrajectory>();
+    p->q0_W = Eigen::Vector3d(0, 0, 3.5);
+    p->trajectory.dt = 0.1;
+    p->trajectory.waypoints = goal.transpose().replicate(30, 1);
+    p->trajectory.yaw.assign(30, 0.0);
+    return p;
+  };
+  ControlStage::Input in;
+  in.state.position_W = Eigen::Vector3d(0, 0, 3.5);
+  in.state.velocity_W.setZero();
+  in.map = w.map;
+  double t = 0;
+  auto run = [&](std::shared_ptr<PlannedTrajectory> plan, double seconds) {
+    for (const double end = t + seconds; t < end - 1e-9; t += 0.02) {
+      if (plan) plan->trajectory.t0 = t - 0.5;  // fresh, sampled half a second in
+      in.timestamp = t;
+      in.trajectory = plan;
+      stage.step(in);
+    }
+  };
+  EXPECT_EQ(stage.refusal(), 0.0);
+  run(nullptr, 1.0);  // no plan: a hold, not a refusal
+  EXPECT_EQ(stage.refusal(), 0.0);
+  run(plan_to(Eigen::Vector3d(3.4, 1.2, 3.5)), 2.0);  // 0.2 m from the trunk
+  EXPECT_GT(stage.refusal(), 0.8);
+  run(plan_to(Eigen::Vector3d(0.0, -0.5, 3.5)), 2.0);  // half a metre into the open
+  EXPECT_LT(stage.refusal(), 0.2);
+  EXPECT_THROW(ControlStage(control::TrajectoryFollower::Config{}, 0.0), std::invalid_argument);
 }
 
 TEST(RebaseForecast, ResamplesInTimeAndExtrapolates) {

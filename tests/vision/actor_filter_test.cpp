@@ -315,6 +315,51 @@ TEST(ActorFilterTest, OnlyConfirmedMeasurementsReanchorAfterPersistentDisagreeme
   EXPECT_NEAR((unconfirmed.state().position_W - trunk).norm(), 0, 1e-9);
 }
 
+// With the coasting decay on (coast_velocity_tau_s > 0; off by default), an actor lost for a
+// long time is not extrapolated in a straight line for ever: after coast_hold_s its velocity
+// decays, so the estimate (where the gimbal looks and the planner's forecast starts) comes to
+// rest near v (hold + tau) past the last sighting.
+TEST(ActorFilterTest, ALostActorsEstimateComesToRestNearWhereItWasLastSeen) {
+  const Eigen::Matrix2d R = 0.04 * Eigen::Matrix2d::Identity();
+  for (const MotionModel model : {MotionModel::kConstantVelocity, MotionModel::kCtrv}) {
+    SCOPED_TRACE(model == MotionModel::kCtrv ? "CTRV" : "CV");
+    ActorFilterConfig on;
+    on.model = model;
+    on.coast_velocity_tau_s = 2.0;
+    ActorFilterConfig off = on;
+    off.coast_velocity_tau_s = 0;
+    ActorFilter decaying(on), straight(off);
+    for (int k = 0; k <= 30; ++k) {  // 3 s at 7 m/s along +x
+      ASSERT_TRUE(decaying.updatePosition(k * kDt, Eigen::Vector2d(7.0 * k * kDt, 0), R));
+      ASSERT_TRUE(straight.updatePosition(k * kDt, Eigen::Vector2d(7.0 * k * kDt, 0), R));
+    }
+    const double last_x = decaying.state().position_W.x();
+
+    // Within coast_hold_s both coast identically.
+    decaying.predictTo(3.0 + 0.9 * on.coast_hold_s);
+    straight.predictTo(3.0 + 0.9 * on.coast_hold_s);
+    EXPECT_NEAR((decaying.state().position_W - straight.state().position_W).norm(), 0, 1e-9);
+
+    // 30 s later: the straight line is ~210 m on; the decaying estimate stops ~21 m on and
+    // keeps its heading, with a covariance that has kept growing.
+    const Eigen::Matrix2d cov_before = decaying.state().position_cov;
+    for (double t = 3.1; t <= 33.0 + 1e-9; t += kDt) {
+      decaying.predictTo(t);
+      straight.predictTo(t);
+    }
+    const double expected = 7.0 * (on.coast_hold_s + on.coast_velocity_tau_s);
+    EXPECT_NEAR(decaying.state().position_W.x() - last_x, expected, 1.5);
+    EXPECT_NEAR(decaying.state().position_W.y(), 0, 0.5);
+    EXPECT_GT(straight.state().position_W.x() - last_x, 190.0);
+    EXPECT_LT(decaying.state().velocity_W.norm(), 0.01);
+    EXPECT_NEAR(decaying.state().yaw_rad, 0, 0.1);
+    EXPECT_GT(decaying.state().position_cov.trace(), 10 * cov_before.trace());
+    // The forecast from the resting estimate stays there.
+    const ActorForecast f = decaying.forecast(100, 0.1);
+    EXPECT_NEAR(f.poses.back().x() - f.poses.front().x(), 0, 0.5);
+  }
+}
+
 TEST(ActorFilterTest, MotionModelForClass) {
   EXPECT_EQ(motionModelForClass(0), MotionModel::kConstantVelocity);
   EXPECT_EQ(motionModelForClass(2), MotionModel::kCtrv);

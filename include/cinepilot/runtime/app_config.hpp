@@ -31,6 +31,12 @@ struct RuntimeConfig {
   /// [s wall] a stage that holds one message longer than this is stuck: the systemd
   /// watchdog is withheld. Below the unit's WatchdogSec (5 s). [0.5, 60].
   double stage_stuck_after_s = 3.0;
+  /// Unsticking (PlanningStage::Config::unstick_*): when the follower has refused this much of
+  /// the recent past (ControlStage::refusal(), time constant refusal_time_constant_s), plans
+  /// are escalated until they keep the clearance the follower flies (the larger of
+  /// control.safety_margin_m and the stopping guard's requirement). [0, 1]; 0 = off.
+  double unstick_refusal = 0.5;
+  double refusal_time_constant_s = 1.0;  ///< [s] (0, 60].
 
   /// Empty when valid, else "runtime.<key> = <value>: must be <rule>" (the ranges of
   /// runtimeConfigFields()).

@@ -34,6 +34,8 @@ struct PlanRecord {
   bool certified_clear = false;  ///< published to the control stage
   /// Descents with a heavier obstacle weight (PlannerConfig::obstacle_escalations).
   int obstacle_escalations = 0;
+  /// Made for the follower's clearance while it refused the plans (PlanningStage unstick).
+  bool unstick = false;
 };
 
 /// One camera frame as recorded by the vision stage.

@@ -44,6 +44,17 @@ struct ActorFilterConfig {
   /// would otherwise reject every later measurement until reset_after_s. >= 1.
   int gate_max_rejections = 5;
   double reset_after_s = 3.0;  ///< [s] no measurement for this long -> re-initialise
+  /// Coasting decay, off by default (coast_velocity_tau_s = 0). On: after coast_hold_s without
+  /// a measurement the unobserved actor's velocity (CV) or speed and yaw rate (CTRV) decay as
+  /// exp(-t / coast_velocity_tau_s), so the estimate comes to rest about v (hold + tau) past
+  /// the last sighting instead of running on at constant velocity for as long as the actor
+  /// stays lost; the forecast the planner gets starts from this estimate and extrapolates its
+  /// (decayed) velocity. It bounds how far a lost actor's forecast leads the gimbal and the
+  /// drone, but in the forest evaluation it lost as many actors as it found again (an actor
+  /// lost because the drone fell behind is where the straight line says): docs/vision.md,
+  /// "Losing and finding the actor".
+  double coast_hold_s = 1.0;          ///< [s] >= 0
+  double coast_velocity_tau_s = 0.0;  ///< [s] >= 0; 0 = off
   /// [m/s] CTRV: below this speed the heading is not observable from positions (a stopped
   /// bike's speed estimate wanders around 0 and its yaw with it, and folding a negative
   /// speed flips it by pi): the reported and forecast yaw hold the last one seen above this
@@ -114,6 +125,8 @@ class ActorFilter {
   using Mat = Eigen::Matrix<double, 5, 5>;
   int dim() const { return config_.model == MotionModel::kCtrv ? 5 : 4; }
   void predictState(double dt, Vec& x, Mat& P) const;
+  /// predictState over `dt` of coasting, with the velocity decay (ActorFilterConfig::coast_*).
+  void predictCoasting(double dt, Vec& x, Mat& P) const;
 
   ActorFilterConfig config_;
   bool initialised_ = false;

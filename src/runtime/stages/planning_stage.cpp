@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "cinepilot/control/trajectory_follower.hpp"
 #include "cinepilot/core/frames.hpp"
@@ -41,9 +43,29 @@ ActorForecast rebaseForecast(const ActorForecast& f, double t_now, int n, double
 PlanningStage::PlanningStage(const planning::PlannerConfig& planner, const Config& config)
     : config_(config),
       planner_config_(planner),
+      unstick_config_(planner),
       planner_(planner),
       certifier_(planning::ObstacleCostConfig{
-          planner.epsilon_obstacle_m, planner.obstacle_samples_per_segment, planner.dt, 0.0}) {}
+          planner.epsilon_obstacle_m, planner.obstacle_samples_per_segment, planner.dt, 0.0}) {
+  if (!(config.unstick_clearance_m >= 0) || !std::isfinite(config.unstick_clearance_m)) {
+    throw std::invalid_argument("PlanningStage: unstick_clearance_m must be >= 0, got " +
+                                std::to_string(config.unstick_clearance_m));
+  }
+  if (!(config.unstick_refusal > 0 && config.unstick_refusal <= 1)) {
+    throw std::invalid_argument("PlanningStage: unstick_refusal must be in (0, 1], got " +
+                                std::to_string(config.unstick_refusal));
+  }
+  if (!(config.unstick_below_speed_mps > 0)) {
+    throw std::invalid_argument("PlanningStage: unstick_below_speed_mps must be > 0, got " +
+                                std::to_string(config.unstick_below_speed_mps));
+  }
+  unstick_config_.escalate_below_clearance_m =
+      std::max(planner.escalate_below_clearance_m, config.unstick_clearance_m);
+  if (unstick_config_.obstacle_escalations < 1) unstick_config_.obstacle_escalations = 1;
+  if (auto err = unstick_config_.validate()) {
+    throw std::invalid_argument("PlanningStage: unstick planner config: " + *err);
+  }
+}
 
 PlanningStage::Output PlanningStage::step(const Input& in) {
   Output out;
@@ -79,6 +101,16 @@ PlanningStage::Output PlanningStage::step(const Input& in) {
       v0 = ref.velocity_W;
     }
   }
+  // Unsticking (Config::unstick_*): only the escalation keys differ, so the planner keeps its
+  // factor of M across the switch.
+  const bool unstick = config_.unstick_clearance_m > 0 &&
+                       in.follower_refusal >= config_.unstick_refusal &&
+                       in.state.velocity_W.norm() < config_.unstick_below_speed_mps;
+  if (unstick != unsticking_) {
+    planner_.setConfig(unstick ? unstick_config_ : planner_config_);
+    unsticking_ = unstick;
+  }
+  if (unstick) ++counters_.unstick;
   const planning::PlanResult r = planner_.plan(in.state.position_W, f, config_.shot, *in.map->field,
                                                previous_ ? &*previous_ : nullptr, v0);
   PlanRecord rec;
@@ -93,6 +125,7 @@ PlanningStage::Output PlanningStage::step(const Input& in) {
   rec.total = r.cost.total;
   rec.min_clearance_map_m = r.min_clearance_m;
   rec.obstacle_escalations = r.obstacle_escalations;
+  rec.unstick = unstick;
   if (r.status == planning::PlanStatus::InvalidInput) {
     log::warn("planner: {}", r.message);
     ++counters_.invalid_input;

@@ -53,12 +53,27 @@ class PlanningStage {
     /// falls behind the viewpoint; from the reference alone a vehicle the guard has stopped
     /// would get plans that start at the speed it no longer has.
     double reference_velocity_tolerance_mps = 2.0;
+    /// Unsticking. When the flight-control stage has been refusing the published plans
+    /// (Input::follower_refusal >= unstick_refusal: their setpoints, paths or stops came closer
+    /// to the map than it flies), the plan is escalated (PlannerConfig::obstacle_escalations)
+    /// until its first escalate_clearance_horizon_s keep `unstick_clearance_m`, the clearance
+    /// the follower needs. The planner certifies at the map's zero level and its cost is soft
+    /// inside the follower's margins, so a warm-started plan grazing a trunk was re-planned
+    /// the same way, and refused, for a minute (docs/planning.md, "Unsticking"). 0 = off;
+    /// unstick_refusal in (0, 1].
+    double unstick_clearance_m = 0.0;  ///< [m] the app sets the follower's (see app.cpp)
+    double unstick_refusal = 0.5;
+    /// [m/s] ... and only while the vehicle is slower than this (held: a deadlock, not a
+    /// brake at speed). > 0.
+    double unstick_below_speed_mps = 1.0;
   };
   struct Input {
     double timestamp = 0;  ///< [s] now
     VehicleState state;
     std::shared_ptr<const ActorEstimate> estimate;
     std::shared_ptr<const MapSnapshot> map;
+    /// ControlStage::refusal() now: how much of the recent past the follower refused the plan.
+    double follower_refusal = 0;
   };
   struct Output {
     std::optional<PlanRecord> record;                  ///< set when the planner ran
@@ -68,6 +83,7 @@ class PlanningStage {
     std::uint64_t no_estimate = 0, stale_estimate = 0, no_map = 0, stale_map = 0;
     std::uint64_t invalid_input = 0, not_certified = 0, published = 0;
     std::uint64_t published_prefix = 0;  ///< of `published`: cut to their certified prefix
+    std::uint64_t unstick = 0;  ///< plans made for the follower's clearance (Config::unstick_*)
   };
 
   /// @throws std::invalid_argument when the planner config is invalid.
@@ -80,7 +96,9 @@ class PlanningStage {
  private:
   Config config_;
   planning::PlannerConfig planner_config_;
+  planning::PlannerConfig unstick_config_;  ///< planner_config_ with the unstick escalation
   planning::TrajectoryPlanner planner_;
+  bool unsticking_ = false;  ///< planner_ has unstick_config_
   planning::ObstacleCost certifier_;
   std::optional<Trajectory> previous_;
   Eigen::Vector3d previous_start_W_ = Eigen::Vector3d::Zero();  ///< q_0 of previous_
