@@ -59,8 +59,9 @@ class PlanningStage {
     /// until its first escalate_clearance_horizon_s keep `unstick_clearance_m`, the clearance
     /// the follower needs. The planner certifies at the map's zero level and its cost is soft
     /// inside the follower's margins, so a warm-started plan grazing a trunk was re-planned
-    /// the same way, and refused, for a minute (docs/planning.md, "Unsticking"). 0 = off;
-    /// unstick_refusal in (0, 1].
+    /// the same way, and refused, for a minute (docs/planning.md, "Unsticking"). At least one
+    /// escalation is made even when obstacle_escalations is 0, and an escalation that does not
+    /// reach the clearance is not kept (the usual plan is). 0 = off; unstick_refusal in (0, 1].
     double unstick_clearance_m = 0.0;  ///< [m] the app sets the follower's (see app.cpp)
     double unstick_refusal = 0.5;
     /// [m/s] ... and only while the vehicle is slower than this (held: a deadlock, not a
