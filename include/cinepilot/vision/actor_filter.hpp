@@ -50,8 +50,8 @@ struct ActorFilterConfig {
   /// the last sighting instead of running on at constant velocity for as long as the actor
   /// stays lost; the forecast the planner gets starts from this estimate and extrapolates its
   /// (decayed) velocity. It bounds how far a lost actor's forecast leads the gimbal and the
-  /// drone, but in the forest evaluation it lost as many actors as it found again (an actor
-  /// lost because the drone fell behind is where the straight line says): docs/vision.md,
+  /// drone, but it did not raise the forest evaluation's tracked fraction (an actor lost
+  /// because the drone fell behind is where the straight line says): docs/vision.md,
   /// "Losing and finding the actor".
   double coast_hold_s = 1.0;          ///< [s] >= 0
   double coast_velocity_tau_s = 0.0;  ///< [s] >= 0; 0 = off
