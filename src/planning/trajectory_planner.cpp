@@ -706,9 +706,10 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
   const Eigen::MatrixX3d q_before = certified_before ? s.q : Eigen::MatrixX3d();
   const CostTerms terms_before = terms;
   const double clearance_before = clearance;
+  // too_close() of the current s.q, evaluated once per iterate (only a certified one is checked).
+  bool close = result.path_certified_clear && too_close();
   double scale = 1.0;
-  for (int k = 0; k < c.obstacle_escalations && (!result.path_certified_clear || too_close());
-       ++k) {
+  for (int k = 0; k < c.obstacle_escalations && (!result.path_certified_clear || close); ++k) {
     scale *= c.obstacle_escalation_factor;
     s.problem.setObstacleWeightScale(scale);
     cost = s.problem.evaluate(s.q, &terms, &s.grad, &clearance);
@@ -721,8 +722,9 @@ PlanResult TrajectoryPlanner::plan(const Eigen::Vector3d& start, const ActorFore
     result.iterations += descend(&cost, &escalated_converged, c.max_iterations, extra);
     ++result.obstacle_escalations;
     result.path_certified_clear = s.problem.pathCertifiedClear(s.q);
+    close = result.path_certified_clear && too_close();
   }
-  if (certified_before && (!result.path_certified_clear || too_close())) {
+  if (certified_before && (!result.path_certified_clear || close)) {
     // Escalated for clearance, and lost the certificate or still too close: the certified
     // plan is the better one (an escalation that does not reach the clearance only bends the
     // plan away from the shot).

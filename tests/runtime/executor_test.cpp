@@ -353,7 +353,7 @@ TEST(PlanningStage, WhileTheFollowerRefusesPlansKeepItsClearance) {
   PlanningStage::Config c;
   c.shot = ShotSpec::preset("left");
   c.unstick_clearance_m = 1.55;
-  for (const Eigen::Vector2d trunk :
+  for (const Eigen::Vector2d& trunk :
        {Eigen::Vector2d(2.0, 0.6), Eigen::Vector2d(2.5, 0.6), Eigen::Vector2d(3.0, 0.9)}) {
     SCOPED_TRACE(::testing::Message() << "trunk at " << trunk.transpose());
     const TrunkInTheWay w(trunk);

@@ -173,7 +173,8 @@ struct PlannerConfig {
   /// nearer the map than this, or than the start if that is nearer (the flight controller refuses
   /// setpoints and paths nearer than its safety margin, and a certified plan it will not fly
   /// deadlocks the vehicle beside a pole: a poles_and_wires variant held 1.9 m from a pole for 70
-  /// s). If the escalated descent loses the certificate, the certified plan is kept. 0 = off
+  /// s). If the escalated descent loses the certificate or is still nearer than this, the
+  /// certified plan is kept. 0 = off
   /// (library and flight defaults: measured, it freed that variant but not the original scenario,
   /// and cost forest runs; docs/planning.md). [0, 100].
   double escalate_below_clearance_m = 0.0;

@@ -26,11 +26,8 @@ control::TrajectoryFollower::Result ControlStage::step(const Input& in) {
   control::TrajectoryFollower::Result r =
       follower_.update(in.timestamp, in.state, in.trajectory ? &in.trajectory->trajectory : nullptr,
                        field, in.trajectory ? &in.trajectory->q0_W : nullptr);
-  const double dt = have_last_t_ && std::isfinite(in.timestamp) ? in.timestamp - last_t_ : 0.0;
-  if (std::isfinite(in.timestamp)) {
-    last_t_ = in.timestamp;
-    have_last_t_ = true;
-  }
+  const double dt = in.timestamp - last_t_;  // NaN on the first step or a non-finite time
+  if (std::isfinite(in.timestamp)) last_t_ = in.timestamp;
   const bool tracked = r.status == control::FollowStatus::kTracking ||
                        r.status == control::FollowStatus::kEndOfTrajectory;
   if ((tracked || isRefusal(r.status)) && dt > 0) {

@@ -5,6 +5,7 @@
 /// hold when the plan is stale or missing). Single-threaded; the executor calls `step` from
 /// the flight-control thread at `control.rate_hz` and sends the setpoint to the vehicle.
 
+#include <limits>
 #include <memory>
 
 #include "cinepilot/control/trajectory_follower.hpp"
@@ -44,8 +45,7 @@ class ControlStage {
   control::TrajectoryFollower follower_;
   double refusal_time_constant_s_;
   double refusal_ = 0;
-  double last_t_ = 0;
-  bool have_last_t_ = false;
+  double last_t_ = std::numeric_limits<double>::quiet_NaN();  ///< [s] previous step (NaN: none)
 };
 
 }  // namespace cinepilot::runtime
