@@ -34,6 +34,7 @@ planner:
   #   to override.
   epsilon_occlusion_m: 1.0      # [m] epsilon of the occlusion cost
   obstacle_samples_per_segment: 2
+  obstacle_sample_spacing_m: 0.0    # [m] ... and long segments sampled at least this densely (0 = off)
   occlusion_samples: 16         # quadrature points per line of sight
   actor_clearance_m: 1.0        # [m] line of sight next to the actor that is ignored
   actor_height_offset_m: 0.0    # [m] added to the forecast z (the forecast is the centre already)
@@ -73,6 +74,8 @@ vision:
       hit_threshold: 0.0
       score_threshold: 0.5
       nms_iou_threshold: 0.4
+  reacquire_reach_fraction: 0.5   # re-acquisition gate grows by this share of the distance
+                                  #   travelled unseen (0 = off; docs/vision.md)
   tracker:
     backend: kcf                  # kcf | csrt | none (detector every frame)
     min_template_px: 64           # up-scale the search window so the box's short side >= this
@@ -128,6 +131,10 @@ vision:
     min_pitch_deg: -28.6
     max_pitch_deg: 90.0
     deadband_rad: 0.002
+    search_after_s: 1.0           # [s] lost this long: sweep the camera around the estimate ...
+    search_amplitude_deg: 60.0    # ... +- this much in yaw (0 = off: stare; docs/vision.md)
+    search_period_s: 5.0          # [s] period of the sweep
+    search_min_range_m: 12.0      # [m] the sweep looks at the ground at least this far away
 
 control:
   rate_hz: 50.0                 # [Hz] setpoint rate of the flight-control stage (>= 20)

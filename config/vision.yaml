@@ -84,6 +84,7 @@ vision:
     person_centre_height_m: 0.9
     vehicle_centre_height_m: 0.75
   measurement_max_unconfirmed_s: 0.0   # 0: off here; flight default 0.4 s
+  reacquire_reach_fraction: 0.0  # gate grows by this share of the distance travelled unseen (0 = off here; flight default 0.5)
   measurement_border_px: 0.0           # 0: off here; flight default 2 px
   measure_confirming_detection: true   # the filter measures the confirming detection's box
   heading:
@@ -105,3 +106,7 @@ vision:
     min_pitch_deg: -28.6
     max_pitch_deg: 90.0
     deadband_rad: 0.002
+    search_after_s: 1.0           # [s] lost this long: sweep the camera around the estimate ...
+    search_amplitude_deg: 0.0     # ... +- this much in yaw (0 = off here; flight default 60)
+    search_period_s: 5.0          # [s] period of the sweep
+    search_min_range_m: 12.0      # [m] the sweep looks at the ground at least this far away

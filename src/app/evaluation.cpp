@@ -118,11 +118,15 @@ runtime::ActorStageOutput OracleActorStage::step(const CameraImage& image,
   rec.kf_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   rec.estimate_valid = filter_.initialised();
   rec.estimate_W = filter_.state().position_W;
+  rec.estimate_velocity_W = filter_.state().velocity_W;
+  rec.estimate_yaw_rad = filter_.state().yaw_rad;
   rec.tracked = true;
   if (filter_.initialised()) {
     auto e = std::make_shared<ActorEstimate>();
     e->timestamp = image.timestamp;
     e->forecast = filter_.forecast(forecast_n_, forecast_dt_s_);
+    rec.forecast_W =
+        runtime::forecastSamples(e->forecast, runtime::FrameRecord::kForecastHorizonsS);
     e->tracked_in_image = true;
     out.estimate = std::move(e);
   }

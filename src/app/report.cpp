@@ -1,7 +1,10 @@
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <iterator>
 #include <map>
 #include <stdexcept>
+#include <string>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -304,6 +307,32 @@ json trackingJson(const std::vector<runtime::FrameRecord>& frames, const Evaluat
   return j;
 }
 
+// How far the published forecast was from where the actor went: per horizon of
+// FrameRecord::kForecastHorizonsS, over the frames with an estimate whose horizon is inside
+// the run (the truth is sampled every 0.1 s; the nearest sample within 0.06 s is used).
+json forecastErrorJson(const std::vector<runtime::FrameRecord>& frames,
+                       const std::vector<TruthSample>& truth) {
+  const auto& horizons = runtime::FrameRecord::kForecastHorizonsS;
+  std::vector<std::vector<double>> err(horizons.size());
+  for (const auto& f : frames) {
+    for (std::size_t k = 0; k < f.forecast_W.size() && k < horizons.size(); ++k) {
+      const double t = f.timestamp + horizons[k];
+      const auto it = std::lower_bound(truth.begin(), truth.end(), t,
+                                       [](const TruthSample& s, double x) { return s.t_s < x; });
+      const TruthSample* best = nullptr;
+      if (it != truth.end()) best = &*it;
+      if (it != truth.begin() && (!best || t - std::prev(it)->t_s < best->t_s - t))
+        best = &*std::prev(it);
+      if (!best || std::abs(best->t_s - t) > 0.06) continue;
+      err[k].push_back((f.forecast_W[k] - best->actor_W.head<2>()).norm());
+    }
+  }
+  json j = json::object();
+  for (std::size_t k = 0; k < horizons.size(); ++k)
+    j[std::to_string(static_cast<int>(horizons[k])) + "s"] = stats(err[k]);
+  return j;
+}
+
 }  // namespace
 
 std::string writeReport(const RunOutcome& o, const RunOptions& options,
@@ -404,6 +433,7 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
       r.frames.empty() ? 0.0 : static_cast<double>(tracked) / static_cast<double>(r.frames.size());
   j["tracking"] = trackingJson(r.frames, o.evaluation ? &*o.evaluation : nullptr,
                                ctx.actor_mode == "vision");
+  if (o.evaluation) j["forecast_error_m"] = forecastErrorJson(r.frames, o.evaluation->truth);
   if (o.evaluation && ctx.actor_mode == "vision") {
     // In simulation a frame counts as tracked only when the tracked box is on the actor (the
     // tracker's own claim is tracking.tracker.claimed_fraction).
@@ -492,7 +522,11 @@ std::string writeReport(const RunOutcome& o, const RunOptions& options,
   }
   for (const auto& f : r.frames) {
     json a = {{"t", f.timestamp}, {"tracked", f.tracked}, {"valid", f.estimate_valid}};
-    if (f.estimate_valid) a["est"] = {f.estimate_W.x(), f.estimate_W.y()};
+    if (f.estimate_valid) {
+      a["est"] = {f.estimate_W.x(), f.estimate_W.y()};
+      a["est_v"] = {f.estimate_velocity_W.x(), f.estimate_velocity_W.y()};
+      a["est_yaw"] = f.estimate_yaw_rad;
+    }
     if (const auto it = truth_at.find(std::llround(f.timestamp * 1e6)); it != truth_at.end()) {
       a["truth"] = {it->second.x(), it->second.y()};
     }

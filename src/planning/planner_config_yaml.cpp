@@ -60,6 +60,10 @@ const config::Fields<PlannerConfig>& plannerConfigFields() {
             [](P& c) -> int& { return c.obstacle_samples_per_segment; }, "", closed(1, 100),
             "obstacle samples per segment; n * (this + occlusion_samples) <= 2000000")
         .number(
+            "obstacle_sample_spacing_m",
+            [](P& c) -> double& { return c.obstacle_sample_spacing_m; }, "m", closed(0, 100),
+            "long segments get obstacle samples at most this far apart (0 = off)")
+        .number(
             "occlusion_samples", [](P& c) -> int& { return c.occlusion_samples; }, "",
             closed(1, 1000), "quadrature points per line of sight")
         .number(

@@ -20,7 +20,8 @@ PlanningProblem::PlanningProblem(const PlannerConfig& config)
     : config_(checked(config)),
       smoothness_(config.n, config.dt, config.alpha, config.start_velocity_continuity),
       obstacle_(ObstacleCostConfig{config.epsilon_obstacle_m, config.obstacle_samples_per_segment,
-                                   config.dt, config.obstacle_inflation_m}),
+                                   config.dt, config.obstacle_inflation_m,
+                                   config.obstacle_sample_spacing_m}),
       occlusion_(OcclusionCostConfig{config.epsilon_occlusion_m, config.occlusion_samples,
                                      config.actor_clearance_m, config.dt}) {}
 

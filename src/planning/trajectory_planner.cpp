@@ -131,6 +131,7 @@ std::optional<std::string> PlannerConfig::validate() const {
   if ((e = checkRange("epsilon_occlusion_m", epsilon_occlusion_m, 0, 100, true))) return e;
   if ((e = checkInt("obstacle_samples_per_segment", obstacle_samples_per_segment, 1, 100)))
     return e;
+  if ((e = checkRange("obstacle_sample_spacing_m", obstacle_sample_spacing_m, 0, 100))) return e;
   if ((e = checkInt("occlusion_samples", occlusion_samples, 1, 1000))) return e;
   const long samples = static_cast<long>(n) * (obstacle_samples_per_segment + occlusion_samples);
   if (samples > kMaxMapSamples)
@@ -186,6 +187,7 @@ std::string PlannerConfig::toString() const {
      << " obstacle_inflation_m=" << obstacle_inflation_m
      << " epsilon_occlusion_m=" << epsilon_occlusion_m
      << " obstacle_samples_per_segment=" << obstacle_samples_per_segment
+     << " obstacle_sample_spacing_m=" << obstacle_sample_spacing_m
      << " occlusion_samples=" << occlusion_samples << " actor_clearance_m=" << actor_clearance_m
      << " actor_height_offset_m=" << actor_height_offset_m << " eta=" << eta
      << " max_iterations=" << max_iterations << " relative_tolerance=" << relative_tolerance

@@ -130,6 +130,8 @@ planning::PlannerConfig flightPlannerDefaults() {
   planning::PlannerConfig c;
   // Drone radius 0.35 m + half the diagonal of a 1 m voxel = 1.216 m (docs/design-notes.md).
   c.obstacle_inflation_m = planning::inflationForResolution(RuntimeConfig{}.drone_radius_m, 1.0);
+  // Not obstacle_sample_spacing_m: measured with the search sweep, the forest evaluation fell
+  // (docs/planning.md, "Long segments").
   // Not escalate_below_clearance_m: measured, it does not reliably free a vehicle held beside a
   // pole and it costs forest runs (docs/planning.md, "Certified but too close to fly").
   return c;
@@ -148,6 +150,11 @@ vision::VisionConfig flightVisionDefaults() {
   // A target with no forecast to check it against must be seen twice (the simulator's false
   // positives are single-frame boxes, a real network's mostly too).
   c.localizer.tracker.acquire_confirmations = 2;
+  // Searching for a lost actor: sweep the camera +-60 deg around the estimate after 1 s, and
+  // let the re-acquisition gate grow with the distance the actor can have travelled
+  // (docs/vision.md, "Searching for a lost actor").
+  c.localizer.gimbal.search_amplitude_rad = 60.0 * M_PI / 180.0;
+  c.localizer.reacquire_reach_fraction = 0.5;
   return c;
 }
 

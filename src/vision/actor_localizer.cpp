@@ -68,10 +68,13 @@ FrameResult ActorLocalizer::process(const cv::Mat& bgr, double stamp_s,
       const Eigen::Vector3d p_C = T_W_C.inverse() * p_W;
       if (const auto px = camera_.project(p_C)) {
         predicted = cv::Point2d(px->x(), px->y());
+        const double reach_m = config_.reacquire_reach_fraction * s.velocity_W.norm() *
+                               std::max(0.0, stamp_s - filter_.lastMeasurementStamp());
         const double lambda_max = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(
                                       0.5 * (s.position_cov + s.position_cov.transpose()))
                                       .eigenvalues()
-                                      .maxCoeff();
+                                      .maxCoeff() +
+                                  reach_m * reach_m;
         const double range_m = p_C.norm();
         if (range_m > 1e-3 && lambda_max >= 0) {
           predicted_sigma_px = camera_.fx_px * std::sqrt(lambda_max) / range_m;

@@ -13,9 +13,32 @@ GimbalController::GimbalController(const GimbalControllerConfig& config) : confi
   if (!(config_.kp_per_s >= 0) || !(config_.kd >= 0)) {
     throw std::invalid_argument("GimbalController: gains must be >= 0");
   }
+  if (!(config_.search_after_s >= 0) || !(config_.search_amplitude_rad >= 0) ||
+      !(config_.search_amplitude_rad <= M_PI) || !(config_.search_period_s > 0) ||
+      !(config_.search_min_range_m >= 0)) {
+    throw std::invalid_argument(
+        "GimbalController: search_after_s >= 0, search_amplitude_rad in [0, pi], "
+        "search_period_s > 0 and search_min_range_m >= 0 required");
+  }
   if (!(config_.min_pitch_rad < config_.max_pitch_rad)) {
     throw std::invalid_argument("GimbalController: min_pitch_rad must be < max_pitch_rad");
   }
+}
+
+GimbalAngles searchPointing(const GimbalControllerConfig& config, const Eigen::Vector3d& camera_W,
+                            const Eigen::Vector3d& estimate_W, double lost_for_s,
+                            double body_yaw_rad) {
+  const Eigen::Vector2d d = (estimate_W - camera_W).head<2>();
+  if (!(lost_for_s > config.search_after_s) || !(config.search_amplitude_rad > 0) ||
+      !(config.search_period_s > 0) || !d.allFinite()) {
+    return gimbalPointingAt(camera_W, estimate_W, body_yaw_rad);
+  }
+  const double phase = 2 * M_PI * (lost_for_s - config.search_after_s) / config.search_period_s;
+  const double bearing = std::atan2(d.y(), d.x()) + config.search_amplitude_rad * std::sin(phase);
+  const double range = std::max(d.norm(), config.search_min_range_m);
+  const Eigen::Vector3d look(camera_W.x() + range * std::cos(bearing),
+                             camera_W.y() + range * std::sin(bearing), estimate_W.z());
+  return gimbalPointingAt(camera_W, look, body_yaw_rad);
 }
 
 void GimbalController::reset() {

@@ -431,6 +431,7 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
     out.score = score_;
     out.valid = valid && has_target_;
     out.lost = has_target_ && lost_;
+    if (!has_target_ && pending_) out.candidate_px = pending_->box_px;
     if (!has_target_) {
       out.state = TrackState::kSearching;
     } else if (out.valid) {

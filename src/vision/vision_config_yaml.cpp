@@ -300,6 +300,10 @@ const config::Fields<VisionConfig>& visionConfigFields() {
             [](V & c) -> auto& { return c.localizer.vehicle_centre_height_m; }, "m", closed(0, 10),
             "forecast z above the ground for vehicles")
         .number(
+            "reacquire_reach_fraction",
+            [](V & c) -> auto& { return c.localizer.reacquire_reach_fraction; }, "", closed(0, 10),
+            "re-acquisition gate grows by this share of the distance travelled while unseen")
+        .number(
             "measurement_max_unconfirmed_s",
             [](V & c) -> auto& { return c.localizer.measurement_max_unconfirmed_s; }, "s",
             closed(0, 3600),
@@ -369,6 +373,14 @@ const config::Fields<VisionConfig>& visionConfigFields() {
           "lowest pitch (below gimbal.max_pitch_rad)");
     angle("gimbal.max_pitch_rad", g(&G::max_pitch_rad), closed(-M_PI, M_PI), "highest pitch");
     angle("gimbal.deadband_rad", g(&G::deadband_rad), closed(0, 1), "no correction inside this");
+    f.number("gimbal.search_after_s", g(&G::search_after_s), "s", closed(0, 3600),
+             "actor lost this long: the camera sweeps around the estimate");
+    angle("gimbal.search_amplitude_rad", g(&G::search_amplitude_rad), closed(0, M_PI),
+          "half-width of that yaw sweep (0 = off: stare at the estimate)");
+    f.number("gimbal.search_period_s", g(&G::search_period_s), "s", leftOpen(0, 3600),
+             "period of the sweep")
+        .number("gimbal.search_min_range_m", g(&G::search_min_range_m), "m", closed(0, 10000),
+                "the sweep looks at the ground at least this far away");
     return f;
   }();
   return fields;

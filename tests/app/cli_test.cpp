@@ -296,4 +296,26 @@ TEST(Cli, ShortRunWritesReport) {
   EXPECT_TRUE(std::filesystem::exists(out / "timeline.png"));
 }
 
+// report.json's forecast_error_m compares each frame's published forecast with where the actor
+// went: on the default scenario's walking person the forecast 1 s ahead is within a metre or
+// so, and the error grows with the horizon.
+TEST(Cli, ReportMeasuresTheForecastAgainstTheTruth) {
+  const auto out = std::filesystem::temp_directory_path() / "cp_cli_forecast";
+  std::filesystem::remove_all(out);
+  const Outcome o = run("--duration 8 --quiet --no-pictures --out " + out.string());
+  ASSERT_EQ(o.exit_code, 0) << o.output;
+  std::ifstream in(out / "report.json");
+  const nlohmann::json report = nlohmann::json::parse(in);
+  ASSERT_TRUE(report.contains("forecast_error_m")) << report.dump().substr(0, 400);
+  const auto& f = report["forecast_error_m"];
+  for (const char* h : {"1s", "2s", "3s", "5s"}) {
+    ASSERT_TRUE(f.contains(h)) << f.dump();
+    EXPECT_GT(f[h]["count"].get<long>(), 10) << h;
+  }
+  EXPECT_LT(f["1s"]["median"].get<double>(), 1.5) << f.dump();
+  EXPECT_LT(f["1s"]["median"].get<double>(), f["5s"]["median"].get<double>()) << f.dump();
+  // Frames whose horizon lies past the run's end are left out.
+  EXPECT_LT(f["5s"]["count"].get<long>(), f["1s"]["count"].get<long>());
+}
+
 }  // namespace

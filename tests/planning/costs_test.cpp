@@ -270,6 +270,75 @@ TEST(ObstacleCost, PathCertificationAgreesWithExactSegmentTests) {
   EXPECT_GT(blocked, 10);
 }
 
+// A 2.2 m first segment (22 m/s at dt 0.1 s) whose middle and end samples are clear while a
+// 0.3 m trunk stands between them: with two samples per segment the cost and its gradient do
+// not see the trunk (the certification refuses the path), with samples at most 0.25 m apart
+// they do; the certification is unchanged (it was right either way).
+TEST(ObstacleCost, LongSegmentsAreSampledDenselyWithASpacing) {
+  PrimitiveField field;
+  field.add(Cylinder{Eigen::Vector2d(1.6, 0.0), 0.3, 0.0, 10.0});
+  field.finalize();
+  const Eigen::Vector3d q0(0, 0, 3);
+  Eigen::MatrixX3d q(2, 3);
+  q << 2.2, 0.1, 3, 2.4, 0.1, 3;
+  ASSERT_GT(field.distance(0.5 * (q0 + q.row(0).transpose())), 0.2);  // the samples are clear
+  ASSERT_GT(field.distance(q.row(0).transpose()), 0.2);
+  ObstacleCostConfig sparse{0.2, 2, kDt};  // eps 0.2 m: only the trunk itself costs
+  ObstacleCostConfig dense = sparse;
+  dense.max_sample_spacing_m = 0.25;
+  ObstacleCost a(sparse), b(dense);
+  Eigen::MatrixX3d ga, gb;
+  EXPECT_EQ(a.evaluate(q, q0, field, &ga), 0.0);
+  EXPECT_EQ(ga.norm(), 0.0);
+  const double vb = b.evaluate(q, q0, field, &gb);
+  EXPECT_GT(vb, 0.0);
+  // The gradient pushes the segment's end away from the trunk's side it passes (+y).
+  EXPECT_LT(gb(0, 1), 0.0);
+  EXPECT_FALSE(a.pathCertifiedClear(q, q0, field));
+  EXPECT_FALSE(b.pathCertifiedClear(q, q0, field));
+  // The same value as sampling that segment by hand at ceil(2.2 / 0.25) = 9 points; the
+  // short second segment keeps its 2.
+  double expected = 0;
+  for (int j = 1; j <= 9; ++j) {
+    const double w = j / 9.0;
+    expected +=
+        kDt / 9 * obstaclePointCost(field.distance((1 - w) * q0 + w * q.row(0).transpose()), 0.2);
+  }
+  for (int j = 1; j <= 2; ++j) {
+    const double w = j / 2.0;
+    expected +=
+        kDt / 2 *
+        obstaclePointCost(field.distance(((1 - w) * q.row(0) + w * q.row(1)).transpose()), 0.2);
+  }
+  EXPECT_NEAR(vb, expected, 1e-12);
+  EXPECT_THROW(ObstacleCost(ObstacleCostConfig{2.0, 2, kDt, 0.0, -0.1}), std::invalid_argument);
+}
+
+TEST(ObstacleCost, GradientWithASpacingMatchesFiniteDifferences) {
+  std::mt19937 rng(21);
+  const PrimitiveField field = testField();
+  ObstacleCostConfig config{2.0, 2, kDt};
+  config.max_sample_spacing_m = 0.25;
+  ObstacleCost cost(config);
+  const Eigen::Vector3d q0(0, 0, 2);
+  for (int trial = 0; trial < 3; ++trial) {
+    // Steps of 0.3-1.5 m: segments with 2 to 6 samples.
+    Eigen::MatrixX3d q(kN, 3);
+    Eigen::RowVector3d p = q0.transpose();
+    std::normal_distribution<double> step(0.0, 0.5);
+    for (int i = 0; i < kN; ++i) {
+      p += Eigen::RowVector3d(0.3 + std::abs(step(rng)), 0.3 + step(rng), 0.5 * step(rng));
+      p.z() = std::max(p.z(), 0.3);
+      q.row(i) = p;
+    }
+    Eigen::MatrixX3d g;
+    ASSERT_GT(cost.evaluate(q, q0, field, &g), 0);
+    const auto fd =
+        numericGradient([&](const Eigen::MatrixX3d& x) { return cost.evaluate(x, q0, field); }, q);
+    EXPECT_LT(relativeError(g, fd), kGradientRelTol);
+  }
+}
+
 TEST(SpeedLimitCost, HandValueAndZeroBelowTheLimit) {
   // Segments of 0.5, 1.5 and 1.0 m in 0.1 s: 5, 15 and 10 m/s against a 12 m/s limit.
   const Eigen::Vector3d q0(0, 0, 2);

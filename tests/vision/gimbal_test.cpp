@@ -100,4 +100,45 @@ TEST(GimbalControllerTest, LostTargetDecaysAndLimitsHold) {
 }
 
 }  // namespace
+// The search sweep for a lost actor: straight at the estimate until search_after_s, then a
+// continuous yaw sweep of +-amplitude around its bearing (both extremes reached within a
+// period, never beyond, steps bounded by the peak rate), looking at the ground at least
+// search_min_range_m away; amplitude 0 keeps staring at the estimate.
+TEST(GimbalSearchTest, SweepsAroundTheEstimateAfterTheDelay) {
+  GimbalControllerConfig cfg;
+  cfg.search_after_s = 1.0;
+  cfg.search_amplitude_rad = 1.0;
+  cfg.search_period_s = 5.0;
+  cfg.search_min_range_m = 12.0;
+  const Eigen::Vector3d cam(0, 0, 5);
+  const Eigen::Vector3d est(4, 3, 1);  // 5 m away, bearing atan2(3, 4)
+  const double body_yaw = 0.4;
+  const GimbalAngles stare = gimbalPointingAt(cam, est, body_yaw);
+  for (double t : {0.0, 0.5, 1.0}) {
+    const GimbalAngles g = searchPointing(cfg, cam, est, t, body_yaw);
+    EXPECT_NEAR(g.yaw_rad, stare.yaw_rad, 1e-12) << t;
+    EXPECT_NEAR(g.pitch_rad, stare.pitch_rad, 1e-12) << t;
+  }
+  double lo = 0, hi = 0, prev = stare.yaw_rad;
+  const double dt = 1.0 / 15;
+  for (double t = 1.0 + dt; t < 6.0; t += dt) {
+    const GimbalAngles g = searchPointing(cfg, cam, est, t, body_yaw);
+    const double off = wrapAngle(g.yaw_rad - stare.yaw_rad);
+    lo = std::min(lo, off);
+    hi = std::max(hi, off);
+    EXPECT_LE(std::abs(wrapAngle(g.yaw_rad - prev)), 1.0 * 2 * M_PI / 5.0 * dt + 1e-9) << t;
+    prev = g.yaw_rad;
+    // At least 12 m away on the ground plane of the estimate: 4 m below the camera.
+    EXPECT_NEAR(g.pitch_rad, std::atan2(4.0, 12.0), 1e-9) << t;
+  }
+  EXPECT_NEAR(hi, 1.0, 1e-2);
+  EXPECT_NEAR(lo, -1.0, 1e-2);
+  cfg.search_amplitude_rad = 0;
+  const GimbalAngles off = searchPointing(cfg, cam, est, 3.0, body_yaw);
+  EXPECT_NEAR(off.yaw_rad, stare.yaw_rad, 1e-12);
+  GimbalControllerConfig bad;
+  bad.search_amplitude_rad = 4.0;
+  EXPECT_THROW(GimbalController{bad}, std::invalid_argument);
+}
+
 }  // namespace cinepilot::vision

@@ -18,6 +18,7 @@ class ProjectingDetector : public Detector {
   ProjectingDetector(CameraModel cam, int class_id, unsigned seed)
       : cam_(cam), class_id_(class_id), rng_(seed) {}
   std::vector<Detection> detect(const cv::Mat&) override {
+    if (!visible) return {};
     const auto feet = cam_.project(T_W_C.inverse() * p_W);
     const auto head = cam_.project(T_W_C.inverse() * (p_W + Eigen::Vector3d(0, 0, height_m)));
     if (!feet || !head) return {};
@@ -40,6 +41,7 @@ class ProjectingDetector : public Detector {
   double height_m = 1.8;
   double pixel_noise = 1.0;
   bool clip_to_image = false;
+  bool visible = true;
 
  private:
   CameraModel cam_;
@@ -180,4 +182,42 @@ TEST(ActorLocalizerTest, ABoxCutByTheImageBorderIsNotAFootprint) {
 }
 
 }  // namespace
+// A car driving at 5 m/s along +x is seen for 2 s, then unseen for 1.5 s while it turns onto
+// +y, then seen again about 10 m from the straight-line forecast. The filter's covariance alone
+// gives a re-acquisition gate of a few metres and the car is refused, frame after frame;
+// with `reacquire_reach_fraction` the gate has grown with the 7.5 m it travelled unseen and
+// the first frame it is seen again re-acquires it.
+int framesRefusedAfterATurnUnseen(double reach_fraction) {
+  const CameraModel cam = CameraModel::fromHorizontalFov(640, 480, 90 * M_PI / 180);
+  auto det = std::make_shared<ProjectingDetector>(cam, 2, 11);
+  det->height_m = 1.5;
+  det->pixel_noise = 0.5;
+  ActorLocalizerConfig cfg;
+  cfg.tracker.backend = "none";
+  cfg.reacquire_reach_fraction = reach_fraction;
+  ActorLocalizer loc(cfg, cam, det);
+  GimbalAngles g;
+  g.pitch_rad = 0.7;
+  const Eigen::Isometry3d T = cameraPose(bodyPose({0, 0, 20}, 0.0), g);
+  det->T_W_C = T;
+  const cv::Mat frame(cam.height_px, cam.width_px, CV_8UC3, cv::Scalar(0, 0, 0));
+  const double dt = 0.1;
+  int refused = 0;
+  for (int k = 0; k <= 45; ++k) {
+    const double t = k * dt;
+    det->visible = t < 2.0 - 1e-9 || t > 3.5 - 1e-9;
+    det->p_W =
+        t <= 2.0 ? Eigen::Vector3d(15 + 5 * t, -5, 0) : Eigen::Vector3d(25, -5 + 5 * (t - 2.0), 0);
+    const FrameResult r = loc.process(frame, t, T);
+    if (t < 2.0 - 1e-9) EXPECT_TRUE(r.track.valid) << t;
+    if (det->visible && t > 3.5 - 1e-9 && !r.track.valid) ++refused;
+  }
+  return refused;
+}
+
+TEST(ActorLocalizerTest, AnActorThatTurnedUnseenIsFoundAgainWithTheReachGate) {
+  EXPECT_EQ(framesRefusedAfterATurnUnseen(0.5), 0);
+  EXPECT_GE(framesRefusedAfterATurnUnseen(0.0), 3);
+}
+
 }  // namespace cinepilot::vision

@@ -291,10 +291,15 @@ TEST(LossPolicyTest, NewTargetWithoutForecastMustBeSeenTwice) {
   det->next = {{cv::Rect2d(300, 50, 60, 60), 0, 0.5}};  // a one-frame false positive
   EXPECT_FALSE(tracker.update(img, 0.0).valid);
   det->next = {{cv::Rect2d(100, 100, 20, 40), 0, 0.9}};  // the actor, first sighting
-  EXPECT_FALSE(tracker.update(img, 0.1).valid);
+  const TrackOutput first = tracker.update(img, 0.1);
+  EXPECT_FALSE(first.valid);
+  // ... reported as the candidate waiting for its confirmation (the caller holds the camera).
+  ASSERT_TRUE(first.candidate_px.has_value());
+  EXPECT_NEAR(first.candidate_px->x, 100, 1e-9);
   det->next = {{cv::Rect2d(102, 100, 20, 40), 0, 0.9}};  // again, overlapping
   const TrackOutput out = tracker.update(img, 0.2);
   EXPECT_TRUE(out.valid);
+  EXPECT_FALSE(out.candidate_px.has_value());
   EXPECT_NEAR(out.box_px.x, 102, 1e-9);
   // At once with the library default.
   ActorTracker eager(TrackerConfig{.backend = "none"}, det);

@@ -19,7 +19,17 @@
 /// pays. S > 1 also penalises the segments between waypoints (the path is flown as straight
 /// segments), which the safety test checks.
 ///
+/// With `max_sample_spacing_m` > 0 a long segment gets more samples: S_i = max(S, ceil(|q_i -
+/// q_(i-1)| / spacing)), at most kMaxSamplesPerSegment, each weighted by dt / S_i (still the
+/// time integral of c along the segment). Without it a fast segment, e.g. a 2.2 m jump in 0.1
+/// s, is sampled only at its middle and its end and a trunk between them is invisible to the
+/// cost and its gradient; the path certification then refuses the plan every time and the
+/// vehicle holds (forest runs stood 15-40 s beside a trunk). S_i is piecewise constant in Q,
+/// so the gradient is exact except where a segment's length crosses a multiple of the spacing.
+///
 /// Thread-safety: `evaluate` uses internal scratch buffers; one instance per thread.
+
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -40,6 +50,11 @@ struct ObstacleCostConfig {
   /// keep beyond the map's zero level (drone radius plus the map's discretisation error;
   /// 0 = docs/design.md's cost exactly). `pathCertifiedClear` still certifies the zero level. >= 0.
   double inflation_m = 0.0;
+  /// [m] samples at most this far apart along a segment (see above); 0 = S per segment only.
+  /// >= 0.
+  double max_sample_spacing_m = 0.0;
+  /// Upper bound of S_i (bounds the bulk query of a pathological plan).
+  static constexpr int kMaxSamplesPerSegment = 100;
 };
 
 class ObstacleCost {
@@ -65,7 +80,12 @@ class ObstacleCost {
                           const SignedDistanceField& map);
 
  private:
+  // Fills points_ with the samples of q0 -> Q (first q0 itself when with_start), and
+  // counts_ with S_i per segment.
+  void sample(const Eigen::MatrixX3d& Q, const Eigen::Vector3d& q0, bool with_start);
+
   ObstacleCostConfig config_;
+  std::vector<int> counts_;
   Eigen::MatrixX3d points_, grad_d_;
   Eigen::VectorXd dist_;
 };

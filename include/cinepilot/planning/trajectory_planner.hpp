@@ -83,6 +83,11 @@ struct PlannerConfig {
   double epsilon_occlusion_m = 1.0;
   /// Obstacle samples per segment q_(i-1) -> q_i (1 = waypoints only). [1, 100].
   int obstacle_samples_per_segment = 2;
+  /// [m] ... and more on a long segment, at most this far apart (ObstacleCostConfig::
+  /// max_sample_spacing_m; at most 100 per segment, so up to n * 100 more map samples on a
+  /// pathological plan). 0 = off (library and flight defaults: measured, it did not raise the
+  /// forest evaluation; docs/planning.md, "Long segments"). [0, 100].
+  double obstacle_sample_spacing_m = 0.0;
   /// Quadrature points per line of sight (midpoint rule in tau). [1, 1000]. Together:
   /// n * (obstacle_samples_per_segment + occlusion_samples) <= kMaxMapSamples, the points of
   /// one bulk map query (the planner and the cost objects allocate buffers of that size).

@@ -4,6 +4,8 @@
 /// what the stage itself knows; the simulator's truth is joined in by the evaluator (app/),
 /// by time stamp, and never passes through a stage.
 
+#include <array>
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -39,6 +41,21 @@ struct PlanRecord {
 };
 
 /// One camera frame as recorded by the vision stage.
+/// The horizontal positions of `f` at `horizons_s` past its t0 (nearest pose; the ones past its
+/// end are left out, so the result may be shorter).
+template <std::size_t N>
+std::vector<Eigen::Vector2d> forecastSamples(const ActorForecast& f,
+                                             const std::array<double, N>& horizons_s) {
+  std::vector<Eigen::Vector2d> out;
+  if (!(f.dt > 0)) return out;
+  for (const double h : horizons_s) {
+    const long i = std::lround(h / f.dt);
+    if (i < 0 || i >= static_cast<long>(f.poses.size())) break;
+    out.emplace_back(f.poses[static_cast<std::size_t>(i)].head<2>());
+  }
+  return out;
+}
+
 struct FrameRecord {
   double timestamp = 0;  ///< [s] capture time
   std::uint64_t sequence = 0;
@@ -47,6 +64,12 @@ struct FrameRecord {
   bool tracked = false;          ///< the actor's box was found in this frame
   bool estimate_valid = false;   ///< the filter has an estimate
   Eigen::Vector2d estimate_W = Eigen::Vector2d::Zero();
+  Eigen::Vector2d estimate_velocity_W = Eigen::Vector2d::Zero();  ///< [m/s]
+  double estimate_yaw_rad = 0;  ///< [rad] the filter's fused heading
+  /// The forecast published with this frame's estimate at kForecastHorizonsS past the frame
+  /// (empty without an estimate); report.json compares them with where the actor went.
+  static constexpr std::array<double, 4> kForecastHorizonsS = {1.0, 2.0, 3.0, 5.0};
+  std::vector<Eigen::Vector2d> forecast_W;
   std::optional<cv::Rect2d> box_px;
   bool pose_available = true;    ///< the vehicle pose at capture time was known
 };

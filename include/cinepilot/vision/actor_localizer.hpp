@@ -54,6 +54,16 @@ struct ActorLocalizerConfig {
   /// 1.5x too tall is a quarter of its height below the feet: metres on the ground at a low
   /// tilt. The detection is an independent sighting of the actor each time.
   bool measure_confirming_detection = true;
+  /// The re-acquisition gate's world uncertainty grows, beyond the filter's covariance, by
+  /// this fraction of the distance the actor travels at its estimated speed since the last
+  /// measurement (added in quadrature as an isotropic sigma). The filter's covariance grows
+  /// like a random walk; an actor that turned while unseen (a biker at a corner) is off the
+  /// straight-line forecast by about the distance travelled times the turn: 15-25 m after 3 s at
+  /// 7 m/s, against a 3-sigma gate of 4-8 m, so the detector saw it again and every detection
+  /// was refused as too far (forest runs lost the biker for the rest of the run). 0.5 is a
+  /// 30-degree turn. 0 = the filter's covariance only (library default; the flight default is
+  /// 0.5, runtime::flightVisionDefaults; docs/vision.md, "Searching for a lost actor").
+  double reacquire_reach_fraction = 0.0;
   VelocityHeadingConfig velocity_heading;
   bool use_cnn_heading = false;  ///< build a CnnHeadingEstimator from cnn_heading
   CnnHeadingConfig cnn_heading;

@@ -219,6 +219,11 @@ struct TrackOutput {
   /// found again after a drop: the caller may keep its world filter).
   bool acquired_near_forecast = false;
   double gate_px = 0;       ///< [px] re-acquisition gate radius used this frame (0: none)
+  /// Searching without a forecast: the detection waiting to be seen again
+  /// (acquire_confirmations) before it becomes the target. A camera that keeps moving (a search
+  /// sweep) moves it by more than its own width per frame and it is never confirmed; the
+  /// caller holds the camera still while there is one.
+  std::optional<cv::Rect2d> candidate_px;
   double detection_ms = 0;  ///< [ms] detector time this frame (0 if it did not run)
   double tracking_ms = 0;   ///< [ms] tracker update + association + re-init time this frame
 };

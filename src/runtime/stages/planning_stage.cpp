@@ -45,8 +45,9 @@ PlanningStage::PlanningStage(const planning::PlannerConfig& planner, const Confi
       planner_config_(planner),
       unstick_config_(planner),
       planner_(planner),
-      certifier_(planning::ObstacleCostConfig{
-          planner.epsilon_obstacle_m, planner.obstacle_samples_per_segment, planner.dt, 0.0}) {
+      certifier_(planning::ObstacleCostConfig{planner.epsilon_obstacle_m,
+                                              planner.obstacle_samples_per_segment, planner.dt, 0.0,
+                                              planner.obstacle_sample_spacing_m}) {
   if (!(config.unstick_clearance_m >= 0) || !std::isfinite(config.unstick_clearance_m)) {
     throw std::invalid_argument("PlanningStage: unstick_clearance_m must be >= 0, got " +
                                 std::to_string(config.unstick_clearance_m));

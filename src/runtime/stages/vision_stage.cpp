@@ -49,6 +49,8 @@ ActorStageOutput VisionStage::step(const CameraImage& image,
   if (r.track.valid) rec.box_px = r.track.box_px;
   rec.estimate_valid = r.filter_initialised;
   rec.estimate_W = r.state.position_W;
+  rec.estimate_velocity_W = r.state.velocity_W;
+  rec.estimate_yaw_rad = r.state.yaw_rad;
   // A tracked box no detection has confirmed for a while is not trusted as a sighting
   // (ActorLocalizerConfig::measurement_max_unconfirmed_s): the estimate coasts and the gimbal
   // looks where the filter says the actor is.
@@ -59,6 +61,7 @@ ActorStageOutput VisionStage::step(const CameraImage& image,
     auto estimate = std::make_shared<ActorEstimate>();
     estimate->timestamp = image.timestamp;
     estimate->forecast = localizer_.forecast(config_.forecast_n, config_.forecast_dt_s);
+    rec.forecast_W = forecastSamples(estimate->forecast, FrameRecord::kForecastHorizonsS);
     estimate->tracked_in_image = seen;
     estimate->box_px = rec.box_px;
     estimate->lost_for_s = seen || last_seen_t_ < 0 ? 0.0 : image.timestamp - last_seen_t_;
@@ -68,10 +71,17 @@ ActorStageOutput VisionStage::step(const CameraImage& image,
     out.gimbal_command = localizer_.gimbalStep(r, state->gimbal, dt).angles;
   } else if (r.filter_initialised) {
     // Lost in the image: look where the filter says the actor is now (it keeps forecasting
-    // with a growing covariance), so the detector can find it again.
+    // with a growing covariance), then sweep around it, so the detector can find it again.
     const Eigen::Vector3d est(r.state.position_W.x(), r.state.position_W.y(),
                               r.state.ground_z_m + 1.0);
-    out.gimbal_command = gimbalPointingAt(T_W_C.translation(), est, state->yaw_rad);
+    const double lost_for_s = last_seen_t_ < 0 ? 0.0 : image.timestamp - last_seen_t_;
+    if (r.track.candidate_px && localizer_.config().gimbal.search_amplitude_rad > 0) {
+      // Sweeping, a detection waits to be seen again: hold the camera so that it can be.
+      out.gimbal_command = state->gimbal;
+    } else {
+      out.gimbal_command = vision::searchPointing(localizer_.config().gimbal, T_W_C.translation(),
+                                                  est, lost_for_s, state->yaw_rad);
+    }
   }
   return out;
 }
