@@ -24,8 +24,9 @@
 /// time integral of c along the segment). Without it a fast segment, e.g. a 2.2 m jump in 0.1
 /// s, is sampled only at its middle and its end and a trunk between them is invisible to the
 /// cost and its gradient; the path certification then refuses the plan every time and the
-/// vehicle holds (forest runs stood 15-40 s beside a trunk). S_i is piecewise constant in Q,
-/// so the gradient is exact except where a segment's length crosses a multiple of the spacing.
+/// vehicle holds (forest_biker on the exact field: 40 s beside a trunk). S_i is piecewise
+/// constant in Q, so the gradient is exact except where a segment's length crosses a multiple
+/// of the spacing.
 ///
 /// Thread-safety: `evaluate` uses internal scratch buffers; one instance per thread.
 

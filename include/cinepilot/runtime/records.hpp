@@ -40,7 +40,6 @@ struct PlanRecord {
   bool unstick = false;
 };
 
-/// One camera frame as recorded by the vision stage.
 /// The horizontal positions of `f` at `horizons_s` past its t0 (nearest pose; the ones past its
 /// end are left out, so the result may be shorter).
 template <std::size_t N>
@@ -56,6 +55,7 @@ std::vector<Eigen::Vector2d> forecastSamples(const ActorForecast& f,
   return out;
 }
 
+/// One camera frame as recorded by the vision stage.
 struct FrameRecord {
   double timestamp = 0;  ///< [s] capture time
   std::uint64_t sequence = 0;
