@@ -2,6 +2,7 @@
 
 #include <functional>
 #include <random>
+#include <utility>
 
 #include <gtest/gtest.h>
 #include <Eigen/Eigenvalues>
@@ -201,8 +202,12 @@ TEST(ObstacleCost, PointCostPiecesAreC1) {
 TEST(ObstacleCost, GradientMatchesFiniteDifferences) {
   std::mt19937 rng(4);
   const PrimitiveField field = testField();
-  for (int samples : {1, 3}) {
-    ObstacleCost cost(ObstacleCostConfig{2.0, samples, kDt});
+  // Fixed samples per segment, and (last) samples at most 0.25 m apart: the walk's segments
+  // longer than 0.5 m get more than 2.
+  for (const auto& [samples, spacing_m] : {std::pair{1, 0.0}, {3, 0.0}, {2, 0.25}}) {
+    ObstacleCostConfig config{2.0, samples, kDt};
+    config.max_sample_spacing_m = spacing_m;
+    ObstacleCost cost(config);
     const Eigen::Vector3d q0(0, 0, 2);
     for (int trial = 0; trial < 3; ++trial) {
       // A random walk through the obstacles (some points inside).
@@ -221,7 +226,8 @@ TEST(ObstacleCost, GradientMatchesFiniteDifferences) {
       ASSERT_GT(g.norm(), 0);
       const auto fd = numericGradient(
           [&](const Eigen::MatrixX3d& x) { return cost.evaluate(x, q0, field); }, q);
-      EXPECT_LT(relativeError(g, fd), kGradientRelTol) << "samples " << samples;
+      EXPECT_LT(relativeError(g, fd), kGradientRelTol)
+          << "samples " << samples << " spacing " << spacing_m;
     }
   }
 }
@@ -312,31 +318,6 @@ TEST(ObstacleCost, LongSegmentsAreSampledDenselyWithASpacing) {
   }
   EXPECT_NEAR(vb, expected, 1e-12);
   EXPECT_THROW(ObstacleCost(ObstacleCostConfig{2.0, 2, kDt, 0.0, -0.1}), std::invalid_argument);
-}
-
-TEST(ObstacleCost, GradientWithASpacingMatchesFiniteDifferences) {
-  std::mt19937 rng(21);
-  const PrimitiveField field = testField();
-  ObstacleCostConfig config{2.0, 2, kDt};
-  config.max_sample_spacing_m = 0.25;
-  ObstacleCost cost(config);
-  const Eigen::Vector3d q0(0, 0, 2);
-  for (int trial = 0; trial < 3; ++trial) {
-    // Steps of 0.3-1.5 m: segments with 2 to 6 samples.
-    Eigen::MatrixX3d q(kN, 3);
-    Eigen::RowVector3d p = q0.transpose();
-    std::normal_distribution<double> step(0.0, 0.5);
-    for (int i = 0; i < kN; ++i) {
-      p += Eigen::RowVector3d(0.3 + std::abs(step(rng)), 0.3 + step(rng), 0.5 * step(rng));
-      p.z() = std::max(p.z(), 0.3);
-      q.row(i) = p;
-    }
-    Eigen::MatrixX3d g;
-    ASSERT_GT(cost.evaluate(q, q0, field, &g), 0);
-    const auto fd =
-        numericGradient([&](const Eigen::MatrixX3d& x) { return cost.evaluate(x, q0, field); }, q);
-    EXPECT_LT(relativeError(g, fd), kGradientRelTol);
-  }
 }
 
 TEST(SpeedLimitCost, HandValueAndZeroBelowTheLimit) {

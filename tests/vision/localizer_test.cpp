@@ -209,7 +209,9 @@ int framesRefusedAfterATurnUnseen(double reach_fraction) {
     det->p_W =
         t <= 2.0 ? Eigen::Vector3d(15 + 5 * t, -5, 0) : Eigen::Vector3d(25, -5 + 5 * (t - 2.0), 0);
     const FrameResult r = loc.process(frame, t, T);
-    if (t < 2.0 - 1e-9) EXPECT_TRUE(r.track.valid) << t;
+    if (t < 2.0 - 1e-9) {
+      EXPECT_TRUE(r.track.valid) << t;
+    }
     if (det->visible && t > 3.5 - 1e-9 && !r.track.valid) ++refused;
   }
   return refused;

@@ -56,6 +56,7 @@ ActorStageOutput VisionStage::step(const CameraImage& image,
   // looks where the filter says the actor is.
   const bool seen = r.track.valid && !r.measurement_withheld;
   if (seen) last_seen_t_ = image.timestamp;
+  const double lost_for_s = seen || last_seen_t_ < 0 ? 0.0 : image.timestamp - last_seen_t_;
 
   if (r.filter_initialised) {
     auto estimate = std::make_shared<ActorEstimate>();
@@ -64,7 +65,7 @@ ActorStageOutput VisionStage::step(const CameraImage& image,
     rec.forecast_W = forecastSamples(estimate->forecast, FrameRecord::kForecastHorizonsS);
     estimate->tracked_in_image = seen;
     estimate->box_px = rec.box_px;
-    estimate->lost_for_s = seen || last_seen_t_ < 0 ? 0.0 : image.timestamp - last_seen_t_;
+    estimate->lost_for_s = lost_for_s;
     out.estimate = std::move(estimate);
   }
   if (seen) {
@@ -74,7 +75,6 @@ ActorStageOutput VisionStage::step(const CameraImage& image,
     // with a growing covariance), then sweep around it, so the detector can find it again.
     const Eigen::Vector3d est(r.state.position_W.x(), r.state.position_W.y(),
                               r.state.ground_z_m + 1.0);
-    const double lost_for_s = last_seen_t_ < 0 ? 0.0 : image.timestamp - last_seen_t_;
     if (r.track.candidate_px && localizer_.config().gimbal.search_amplitude_rad > 0) {
       // Sweeping, a detection waits to be seen again: hold the camera so that it can be.
       out.gimbal_command = state->gimbal;
