@@ -462,13 +462,14 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
   // 1. Visual tracker.
   bool tracked = false;
   cv::Rect2d tracked_box;
+  std::optional<cv::Rect2d> distrusted_box;  // the tracker's box, distrusted on appearance
   if (has_target_ && !lost_ && box_tracker_.initialised()) {
     const auto t0 = std::chrono::steady_clock::now();
     const std::optional<cv::Rect2d> box = box_tracker_.update(bgr);
     if (box) {
       out.appearance = appearanceOf(bgr, *box);
       if (out.appearance < config_.track_min_appearance) {
-        ++stats_.appearance_losses;
+        distrusted_box = *box;  // the detector runs this frame and may vouch for it (below)
       } else if (config_.max_unconfirmed_s > 0 && detector_runs_unconfirmed_ >= 2 &&
                  stamp_s - last_confirmed_s_ > config_.max_unconfirmed_s) {
         // The detector has looked and not found the target where the tracker says it is:
@@ -579,13 +580,34 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
         const double k = config_.reacquire_max_size_ratio;
         return rw <= k && rw >= 1 / k && rh <= k && rh >= 1 / k;
       };
+      if (distrusted_box) {
+        // The thumbnail is the weaker witness: it turns when something covers the target (a
+        // sign, a passer-by in front), and the re-acquisition below would then reject the
+        // target's own detection on that same thumbnail and take whoever looks more alike
+        // nearby (vtest: a walker behind a sign, thumbnail -0.11, detected on the tracker's box
+        // with IoU 0.31; a man 63 px away, 0.43, taken instead). The appearance gate is there
+        // to catch a tracker on background; a detection of the target's class on its box says
+        // it is not, so the box stays tracked and is confirmed below like any other.
+        for (const Detection& d : dets) {
+          if (classMatches(d.class_id) &&
+              iou(d.box_px, *distrusted_box) >= config_.min_association_iou) {
+            tracked = true;
+            tracked_box = *distrusted_box;
+            distrusted_box.reset();
+            break;
+          }
+        }
+      }
       if (tracked) {
-        // Confirmation: the best-overlapping detection of the target's class.
+        // Confirmation: the best-overlapping detection of the target's class. Counted: how
+        // many detections would confirm the box (see `ambiguous` below).
         const Detection* best = nullptr;
         double best_iou = config_.min_association_iou;
+        int confirming = 0;
         for (const Detection& d : dets) {
           if (!classMatches(d.class_id)) continue;
           const double o = iou(d.box_px, tracked_box);
+          confirming += o >= config_.min_association_iou;
           if (o >= best_iou) best_iou = o, best = &d;
         }
         if (!best && config_.confirm_by_containment) {
@@ -594,11 +616,19 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
           double best_o = -1;
           for (const Detection& d : dets) {
             if (!classMatches(d.class_id) || !tracked_box.contains(centreOf(d.box_px))) continue;
+            ++confirming;
             const double o = iou(d.box_px, tracked_box);
             if (o > best_o) best_o = o, best = &d;
           }
           if (best) best_iou = std::max(best_o, 0.0);
         }
+        // Two or more detections confirm the box: people crossing or walking close, seen as
+        // each one and as a merged box of both. The best IoU says little about which one is
+        // the target then (vtest: 0.42 for a passer-by walking the other way against 0.39 for
+        // the target merged with her, while the tracker's own box was on the target), so the
+        // target counts as seen but the tracker keeps its box: no re-initialisation or re-size
+        // onto the detection, and no detection to measure.
+        const bool ambiguous = confirming >= 2;
         if (best) {
           contradictions_ = 0;
           out.associated = true;
@@ -611,10 +641,10 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
               std::sqrt(std::max(area_ratio, 1.0 / std::max(area_ratio, 1e-18)));
           const bool size_wrong =
               best_iou < config_.resize_below_iou && scale_ratio >= config_.resize_min_scale_ratio;
-          size_disagreements_ = size_wrong ? size_disagreements_ + 1 : 0;
+          size_disagreements_ = size_wrong && !ambiguous ? size_disagreements_ + 1 : 0;
           const bool resize = size_disagreements_ >= config_.resize_after_detections;
-          out.confirming_box_px = best->box_px;
-          if ((best_iou >= config_.reinit_on_detection_iou || resize) &&
+          if (!ambiguous) out.confirming_box_px = best->box_px;
+          if (!ambiguous && (best_iou >= config_.reinit_on_detection_iou || resize) &&
               startBox(bgr, best->box_px)) {
             tracked_box = best->box_px;
             out.confirming_box_px.reset();
@@ -728,6 +758,7 @@ TrackOutput ActorTracker::update(const cv::Mat& bgr, double stamp_s,
     out.tracking_ms += msSince(t1);
   }
 
+  stats_.appearance_losses += distrusted_box.has_value();  // no detection vouched for it
   if (has_target_ && !tracked && !lost_) {
     lost_ = true;
     lost_since_s_ = stamp_s;

@@ -1,7 +1,9 @@
 // The loss policy of ActorTracker (docs/vision.md, "Losing and finding the actor"): a tracker
 // box the detector does not confirm is distrusted, a box of the wrong size is corrected by a
-// containing detection, a lost target is re-acquired only inside the forecast's gate, a new
-// target with no forecast must be seen twice; and the loss summary the report is built from.
+// containing detection, two detections on the box confirm it without replacing it, a detection
+// on the box outweighs its thumbnail, a lost target is re-acquired only inside the forecast's
+// gate, a new target with no forecast must be seen twice; and the loss summary the report is
+// built from.
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -144,6 +146,77 @@ TEST(LossPolicyTest, LooseDetectorBoxesOfTheRightTargetDoNotResizeIt) {
   }
   EXPECT_EQ(by_iou.stats().resizes, 1);  // on run 2; then the box is the detection's
   EXPECT_NEAR(last.box_px.width, loose.width, 4.0);
+}
+
+TEST(LossPolicyTest, TwoDetectionsOnTheBoxConfirmItButDoNotReplaceIt) {
+  // People crossing: the detector sees the passer-by and the target merged with her, both on
+  // the tracked box, and the best IoU may be hers (vtest: 0.42 against 0.39, docs/vision.md).
+  // Even when re-initialising on every confirming detection, the tracker keeps its own box and
+  // no detection is reported as the sighting.
+  const cv::Rect box(200, 140, 40, 80);
+  const cv::Mat img = texturedFrame(box);
+  auto det = std::make_shared<ScriptedDetector>();
+  TrackerConfig c = kcfDetectingEveryFrame();
+  c.reinit_on_detection_iou = c.min_association_iou;
+  const cv::Rect2d passer_by(202, 118, 40, 84);  // IoU 0.56
+  const cv::Rect2d merged(196, 125, 68, 100);    // IoU 0.47, 1.5x the box's size
+  ASSERT_GT(iou(passer_by, cv::Rect2d(box)), iou(merged, cv::Rect2d(box)));
+  ASSERT_GE(iou(merged, cv::Rect2d(box)), c.min_association_iou);
+  det->next = {{passer_by, 0, 0.8}, {merged, 0, 0.7}};
+  ActorTracker tracker(c, det);
+  tracker.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  for (int i = 1; i <= 4; ++i) {
+    const TrackOutput out = tracker.update(img, 0.1 * i);
+    ASSERT_TRUE(out.valid) << i;
+    EXPECT_TRUE(out.associated) << i;  // the target is seen
+    EXPECT_NEAR(out.box_px.y, box.y, 4.0) << i;
+    EXPECT_NEAR(out.box_px.width, box.width, 4.0) << i;
+    EXPECT_FALSE(out.confirming_box_px) << i;
+  }
+  EXPECT_EQ(tracker.stats().resizes, 0);
+
+  // One detection alone is adopted (the re-initialisation this configuration asks for).
+  det->next = {{passer_by, 0, 0.8}};
+  ActorTracker single(c, det);
+  single.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  const TrackOutput out = single.update(img, 0.1);
+  EXPECT_TRUE(out.associated);
+  EXPECT_EQ(out.box_px, passer_by);
+}
+
+TEST(LossPolicyTest, DetectionOnTheTrackerBoxOutweighsItsThumbnail) {
+  // A sign covers the upper half of the target: the tracker still holds it, its thumbnail no
+  // longer matches the target's. The detector (run because of that) finds the target on the
+  // box: still tracked. With nothing detected there, the box is distrusted as before.
+  const cv::Rect box(200, 140, 40, 80);
+  const cv::Mat img = texturedFrame(box);
+  cv::Mat covered = img.clone();
+  covered(cv::Rect(190, 130, 60, 50)).setTo(cv::Scalar(150, 140, 20));
+  auto det = std::make_shared<ScriptedDetector>();
+  TrackerConfig c;
+  c.backend = "kcf";
+  c.detect_every_n_frames = 5;
+  c.track_min_appearance = 0.5;
+  det->next = {{cv::Rect2d(196, 138, 46, 84), 0, 0.8}};
+  ActorTracker tracker(c, det);
+  tracker.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  TrackOutput out = tracker.update(covered, 0.1);
+  ASSERT_LT(out.appearance, c.track_min_appearance);  // the thumbnail says "not the target"
+  EXPECT_TRUE(out.detector_ran);                      // not on schedule: because of it
+  EXPECT_TRUE(out.valid);
+  EXPECT_TRUE(out.associated);
+  EXPECT_NEAR(out.box_px.x, box.x, 4.0);
+  EXPECT_EQ(tracker.stats().appearance_losses, 0);
+  EXPECT_EQ(tracker.stats().losses, 0);
+
+  det->next.clear();
+  ActorTracker unseen(c, det);
+  unseen.setTarget(img, Detection{cv::Rect2d(box), 0, 0.9}, 0.0);
+  out = unseen.update(covered, 0.1);
+  EXPECT_TRUE(out.detector_ran);
+  EXPECT_FALSE(out.valid);
+  EXPECT_EQ(unseen.stats().appearance_losses, 1);
+  EXPECT_EQ(unseen.stats().losses, 1);
 }
 
 TEST(LossPolicyTest, NeverConfirmedTrackerSwitchesToADetectionThatPersists) {

@@ -160,16 +160,12 @@ double pooledFraction(const TrackerConfig& c, int* evaluated_total, int* calls_t
 }
 
 void kcfWithRedetectionKeepsIouOnNinetyPercentOfFrames() {
-  // Known regression, recorded in docs/vision.md ("Tracker, vtest frames 100-200"): since the
-  // drone-footage tracking policy the walking pair (starts 345,198 and 376,178) scored 0.29;
-  // with the loss policy (containment confirmation, appearance learned only when confirmed)
-  // 345,198 is back to 0.89 (KCF) / 1.00 (CSRT), 376,178 stays at 0.29 / 0.26, pooled 0.83 /
-  // 0.85 against this 0.9 bound. The cause for 376,178 is not yet found; the check is skipped,
-  // not weakened, until it is.
-  GTEST_SKIP() << "known regression of the re-detection policy on vtest's walking pair "
-                  "(docs/vision.md); not yet diagnosed";
   // Every walking pedestrian of vtest frame 100 in turn, over the next 100 frames; scored on the
   // frames where the detector's box of that person is unambiguous (nobody right beside).
+  // Starts 345,198 and 376,178 cross at once and both chains follow the man in jeans; at
+  // 5.5-5.7 s a woman walking the other way crosses him while he passes behind the sign (a box
+  // for each and a merged one; his thumbnail turns negative): the ambiguous-association and
+  // appearance rules of the policy (docs/vision.md, "Tracker, vtest frames 100-200").
   ASSERT_GE(walkingPeople().size(), 3u);
   TrackerConfig c;
   c.backend = "kcf";
@@ -189,14 +185,6 @@ void kcfWithRedetectionKeepsIouOnNinetyPercentOfFrames() {
 }
 
 void csrtBackendAlsoTracks() {
-  // Known regression, recorded in docs/vision.md ("Tracker, vtest frames 100-200"): since the
-  // drone-footage tracking policy the walking pair (starts 345,198 and 376,178) scored 0.29;
-  // with the loss policy (containment confirmation, appearance learned only when confirmed)
-  // 345,198 is back to 0.89 (KCF) / 1.00 (CSRT), 376,178 stays at 0.29 / 0.26, pooled 0.83 /
-  // 0.85 against this 0.9 bound. The cause for 376,178 is not yet found; the check is skipped,
-  // not weakened, until it is.
-  GTEST_SKIP() << "known regression of the re-detection policy on vtest's walking pair "
-                  "(docs/vision.md); not yet diagnosed";
   TrackerConfig c;
   c.backend = "csrt";
   c.reinit_on_detection_iou = c.min_association_iou;  // as above

@@ -67,12 +67,16 @@ struct TrackerConfig {
   /// texture (e.g. a blank simulated frame) cannot be judged and passes.
   double reacquire_min_appearance = 0.3;
   /// [-1, 1] the visual tracker's box is trusted only while its thumbnail correlates with the
-  /// target's at least this much; below it the target is declared lost (KCF / CSRT can lock
-  /// onto background and still report success).
+  /// target's at least this much; below it the detector runs on that frame and the target is
+  /// declared lost (KCF / CSRT can lock onto background and still report success) unless a
+  /// detection of its class overlaps the box by min_association_iou: a target covered by a
+  /// sign or a passer-by changes its thumbnail, not its detection.
   double track_min_appearance = 0.0;
   double appearance_learning_rate = 0.1;  ///< [0, 1] thumbnail update per trusted frame
   /// Once associated with a detection of IoU >= this, the tracker is re-initialised on the
-  /// detection's box (size correction); > 1 disables.
+  /// detection's box (size correction); > 1 disables. Never when the association is ambiguous
+  /// (two or more detections confirm the tracked box: people crossing, and a merged box of
+  /// them; the best IoU may be the passer-by's), nor does such a run count for the re-size.
   double reinit_on_detection_iou = 2.0;
   double lost_timeout_s = 2.0;  ///< [s] lost for this long -> target dropped (searching)
   /// A detection that contradicts the tracker (same class, inside the re-acquisition gate, not
@@ -152,7 +156,7 @@ struct TrackerStats {
   int rejected_far = 0;           ///< candidate detections outside the gate
   int rejected_appearance = 0;    ///< ... inside it but not looking like the target
   int rejected_size = 0;          ///< ... with an implausible size change
-  int appearance_losses = 0;      ///< tracker box distrusted on appearance
+  int appearance_losses = 0;      ///< tracker box distrusted on appearance, no detection on it
   int switches_to_detection = 0;  ///< contradicting detections adopted
   int resizes = 0;                ///< box re-initialised on a containing detection
   int unconfirmed_losses = 0;     ///< tracker box not confirmed for max_unconfirmed_s
@@ -201,7 +205,8 @@ struct TrackOutput {
   cv::Rect detector_roi_px;
   bool associated = false;  ///< a detection confirmed the track this frame
   /// The detection that confirmed the tracked box this frame (its own box: box_px stays the
-  /// visual tracker's); empty when none did, or when the box was re-initialised on it.
+  /// visual tracker's); empty when none did, when the box was re-initialised on it, or when
+  /// several detections confirmed it (which one is the target is not known).
   std::optional<cv::Rect2d> confirming_box_px;
   bool reacquired = false;  ///< the target was lost and is back this frame
   bool lost = false;        ///< state == kLost
