@@ -159,6 +159,9 @@ runtime:
   unstick_refusal: 0.5          # follower refusing this much of the recent past: plans keep
                                 #   its clearance (0 = off; docs/planning.md, "Unsticking")
   refusal_time_constant_s: 1.0  # [s] time constant of that measure
+  lockstep_opencv_threads: 0    # OpenCV workers in lock-step runs: 0 = on the stage threads
+                                #   (repeatable bit for bit); N = faster with the network, not
+                                #   promised repeatable (docs/vision.md)
 
 # Real camera (--camera v4l2:|gst:|file:). Without fx/fy/cx/cy the run uses a pinhole of 80 deg
 # horizontal field of view at the stream's size and warns. See docs/sensors.md.

@@ -277,8 +277,8 @@ RunOutcome runCinepilot(const RunOptions& options, const runtime::AppConfig& con
   // Lock-step runs must not depend on OpenCV's thread pool: how it splits work (and breaks
   // ties) can vary with load, and one CI run saw a vision estimate differ between two
   // identical runs. Run OpenCV on the calling thread; the pipeline's own threads still run in
-  // parallel.
-  if (!options.realtime) cv::setNumThreads(0);
+  // parallel. runtime.lockstep_opencv_threads > 0 trades that for speed with the network.
+  if (!options.realtime) cv::setNumThreads(rt.lockstep_opencv_threads);
 #if defined(__SANITIZE_THREAD__)
   // Under ThreadSanitizer real-time runs too: OpenCV's pool is TBB (uninstrumented), whose
   // hand-over of a parallel_for_ region to a worker TSan cannot see, so every image a stage

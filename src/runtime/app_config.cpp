@@ -55,7 +55,11 @@ const config::Fields<RuntimeConfig>& runtimeConfigFields() {
             "follower refusing this much of the recent past: plans keep its clearance (0 = off)")
         .number(
             "refusal_time_constant_s", [](R& c) -> double& { return c.refusal_time_constant_s; },
-            "s", leftOpen(0, 60), "time constant of that measure of refusal");
+            "s", leftOpen(0, 60), "time constant of that measure of refusal")
+        .number(
+            "lockstep_opencv_threads", [](R& c) -> int& { return c.lockstep_opencv_threads; }, "",
+            closed(0, 64),
+            "OpenCV workers in lock-step runs (0 = on the stage threads: repeatable bit for bit)");
     return f;
   }();
   return fields;

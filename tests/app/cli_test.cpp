@@ -183,6 +183,8 @@ TEST(Cli, UselessOrUnboundedInputsAreRefusedWithOneLine) {
        "mapping.grid.size = [2047, 2047, 1023]: must hold at most"},
       {"runtime: {ring_capacity: 1e10}", "", "", "runtime.ring_capacity = 1e10"},
       {"runtime: {ring_capacity: 2.9}", "", "", "runtime.ring_capacity = 2.9: must be an integer"},
+      {"runtime: {lockstep_opencv_threads: -1}", "", "",
+       "runtime.lockstep_opencv_threads = -1: must be an integer in [0, 64]"},
       {"planner: {max_iterations: 1e9}", "", "", "planner.max_iterations = 1e9"},
       {"planner: {occlusion_samples: 1e8}", "", "", "planner.occlusion_samples = 1e8"},
       {"planner: {n: 10000, occlusion_samples: 1000}", "", "",

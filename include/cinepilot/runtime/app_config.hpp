@@ -37,6 +37,15 @@ struct RuntimeConfig {
   /// control.safety_margin_m and the stopping guard's requirement). [0, 1]; 0 = off.
   double unstick_refusal = 0.5;
   double refusal_time_constant_s = 1.0;  ///< [s] (0, 60].
+  /// OpenCV's worker threads in lock-step runs (real-time runs keep OpenCV's own pool). 0: all
+  /// OpenCV work runs on the calling stage thread, and a run is repeatable bit for bit. N >= 1:
+  /// cv::setNumThreads(N), faster with the detector network (most of the vision thread's time,
+  /// the slowest stage), but not promised repeatable: the network's output depends on how
+  /// many pieces its layers are split into (8 workers change its scores in the 7th digit), and
+  /// when the simulator's renderer and the vision stage call OpenCV at once the split can
+  /// depend on the load. Measured in docs/vision.md ("Measured", OpenCV's workers in lock-step).
+  /// [0, 64].
+  int lockstep_opencv_threads = 0;
 
   /// Empty when valid, else "runtime.<key> = <value>: must be <rule>" (the ranges of
   /// runtimeConfigFields()).
