@@ -17,7 +17,7 @@ packages=(
   libsystemd-dev
   liboctomap-dev libdynamicedt3d-dev libceres-dev
   opencv-doc darknet
-  python3-onnx python3-numpy python3-opencv python3-torch python3-matplotlib
+  python3-onnx python3-numpy python3-opencv python3-torch python3-matplotlib python3-dpkt
   libpcap-dev
   librosbag-storage-dev libroscpp-core-dev libsensor-msgs-dev libnav-msgs-dev
   libgeometry-msgs-dev libvisualization-msgs-dev libtf2-msgs-dev python3-rosbag
