@@ -18,7 +18,7 @@ packages=(
   liboctomap-dev libdynamicedt3d-dev libceres-dev
   opencv-doc darknet
   python3-onnx python3-numpy python3-opencv python3-torch python3-matplotlib python3-dpkt
-  libpcap-dev
+  libpcap-dev gstreamer1.0-plugins-base
   librosbag-storage-dev libroscpp-core-dev libsensor-msgs-dev libnav-msgs-dev
   libgeometry-msgs-dev libvisualization-msgs-dev libtf2-msgs-dev python3-rosbag
   pluginlib-dev python3-sensor-msgs python3-geometry-msgs
